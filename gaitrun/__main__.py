@@ -1,0 +1,5 @@
+import sys
+
+from gaitrun.cli import main
+
+sys.exit(main())

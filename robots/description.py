@@ -1,0 +1,143 @@
+"""Typed, immutable robot descriptions (what a robot YAML file becomes after validation)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+from driver.models import ServoModel
+
+JOINT_KINDS = ("lift", "shoulder", "body", "lateral", "vertical")
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One servo-driven joint. Angles are degrees in the joint frame (method.md signs).
+
+    servo ticks = centre + (zero_offset_deg + direction * angle_deg) / deg_per_tick
+    """
+
+    name: str
+    id: int
+    servo: ServoModel
+    zero_offset_deg: float
+    direction: int
+    limits_deg: tuple[float, float]
+    kind: str  # one of JOINT_KINDS
+    index: int  # pair number, body-joint number or module number, 1-based from the head
+    side: str | None  # 'L', 'R', 'P' (coupled pair, reports the left leg) or None
+
+    @property
+    def model(self) -> str:
+        return self.servo.name
+
+    @property
+    def protocol(self) -> float:
+        return self.servo.protocol
+
+    def to_servo_deg(self, angle_deg):
+        return self.zero_offset_deg + self.direction * np.asarray(angle_deg, dtype=float)
+
+    def to_ticks(self, angle_deg):
+        """Joint-frame degrees to integer ticks (rounded, not clamped: limits are checked upstream)."""
+        return np.rint(self.servo.deg_to_tick(self.to_servo_deg(angle_deg))).astype(np.int64)
+
+    def to_deg(self, ticks):
+        """Integer ticks to joint-frame degrees."""
+        servo_deg = self.servo.tick_to_deg(np.asarray(ticks, dtype=float))
+        return (servo_deg - self.zero_offset_deg) * self.direction
+
+    @property
+    def tick_limits(self) -> tuple[int, int]:
+        """The joint limits in ticks, ordered (low, high) whatever the direction."""
+        a, b = (int(t) for t in self.to_ticks(np.array(self.limits_deg)))
+        return (min(a, b), max(a, b))
+
+
+@dataclass(frozen=True)
+class Bus:
+    baud_rate: int = 1_000_000
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Planar geometry for kinematics, mechanics and stability (SI units)."""
+
+    body_length_m: float
+    mass_kg: float
+    segment_length_m: float  # distance between consecutive pair (or module) centres
+    hip_half_width_m: float = 0.0  # spine to hip, legged robots
+    leg_length_m: float = 0.0  # hip to foot, projected on the ground
+    com_offset_m: float = 0.0  # centre of mass ahead (+) of the body's midpoint
+
+
+@dataclass(frozen=True)
+class Ground:
+    model: str
+    params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+
+
+@dataclass(frozen=True)
+class GaitDefaults:
+    amp_shoulder_deg: float | None  # A_theta (eq. 3); None for the sidewinder (no legs)
+    amp_body_deg: float | None  # A_alpha (eq. 4); None = the sidewinder's 5.6*phi rad rule
+    lift_stance_deg: float
+    lift_swing_deg: float
+    freq_hz: float
+    body_mode: str = "rule"
+    lift_smoothing: float = 0.0  # fraction of the swing spent on each raised-cosine ramp
+    D: float = 0.5
+    phi: float = 0.5
+
+
+@dataclass(frozen=True)
+class Tracking:
+    rigid_body: str | None = None
+    forward_axis: str = "+Z"
+    up_axis: str = "+Y"
+
+
+@dataclass(frozen=True)
+class Robot:
+    name: str
+    path: Path
+    sha256: str
+    description: str
+    kind: str  # 'legged' or 'sidewinder'
+    pairs: int  # leg pairs (0 for the sidewinder)
+    coupled: bool  # one lift (rocker) and one shoulder (bar) servo per pair
+    modules: int  # sidewinder modules (0 for legged robots)
+    bus: Bus
+    joints: tuple[Joint, ...]
+    geometry: Geometry
+    ground: Ground
+    gait: GaitDefaults
+    tracking: Tracking
+
+    @property
+    def legs(self) -> tuple[str, ...]:
+        """Contact names head to tail: L1, R1, L2, R2, ... or S1..S7 for the sidewinder."""
+        if self.kind == "sidewinder":
+            return tuple(f"S{i}" for i in range(1, self.modules + 1))
+        return tuple(f"{s}{i}" for i in range(1, self.pairs + 1) for s in "LR")
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    @property
+    def ids(self) -> tuple[int, ...]:
+        return tuple(j.id for j in self.joints)
+
+    def joint(self, name: str) -> Joint:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(f"{self.name} has no joint {name!r}")
+
+    def joints_of(self, kind: str) -> tuple[Joint, ...]:
+        return tuple(j for j in self.joints if j.kind == kind)

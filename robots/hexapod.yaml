@@ -1,0 +1,45 @@
+# Hexapod, ~25 cm, 300 g: 3 coupled leg pairs, 2 XL-320 body joints
+# Angles in degrees in the joint frame (method.md signs); servo ticks =
+# 512 + (zero_offset_deg + direction * angle) / (300/1024). Lengths in metres, mass in kg.
+name: hexapod
+description: "Hexapod, ~25 cm, 300 g: 3 coupled leg pairs, 2 XL-320 body joints"
+bus:
+  baud_rate: 1000000
+joints:
+# Coupled pairs: P{i}.lift is a rocker (left down <=> right up), P{i}.shoulder a bar
+# (right leg mirrors left); both report the LEFT leg's angle.
+  - {name: P1.lift, id: 1, model: XL-320, zero_offset_deg: 0.0, direction: 1, limits_deg: [-30, 30]}
+  - {name: P1.shoulder, id: 2, model: XL-320, zero_offset_deg: 0.0, direction: 1, limits_deg: [-45, 45]}
+  - {name: P2.lift, id: 3, model: XL-320, zero_offset_deg: 0.0, direction: 1, limits_deg: [-30, 30]}
+  - {name: P2.shoulder, id: 4, model: XL-320, zero_offset_deg: 0.0, direction: 1, limits_deg: [-45, 45]}
+  - {name: P3.lift, id: 5, model: XL-320, zero_offset_deg: 0.0, direction: 1, limits_deg: [-30, 30]}
+  - {name: P3.shoulder, id: 6, model: XL-320, zero_offset_deg: 0.0, direction: 1, limits_deg: [-45, 45]}
+  - {name: body1, id: 7, model: XL-320, zero_offset_deg: 0.0, direction: 1, limits_deg: [-60, 60]}
+  - {name: body2, id: 8, model: XL-320, zero_offset_deg: 0.0, direction: 1, limits_deg: [-60, 60]}
+geometry:
+  body_length_m: 0.25
+  mass_kg: 0.30
+  segment_length_m: 0.09      # between consecutive pair centres
+  hip_half_width_m: 0.04
+  leg_length_m: 0.06
+  com_offset_m: 0.0
+ground:
+  model: anisotropic_coulomb  # feet slide more easily along their direction of travel than across
+  params:
+    mu_forward: 0.25          # foot sliding toward the head
+    mu_backward: 0.35         # foot sliding toward the tail
+    mu_lateral: 0.60          # foot sliding sideways
+gait:
+  amp_shoulder_deg: 10        # A_theta (eq. 3)
+  amp_body_deg: 10            # A_alpha (eq. 4)
+  lift_stance_deg: -15         # rocker angle while the left foot is down (right up)
+  lift_swing_deg: 15           # rocker angle while the left foot is up (right down)
+  freq_hz: 0.5
+  body_mode: rule
+  lift_smoothing: 0.2
+  D: 0.5
+  phi: 0.3
+tracking:
+  rigid_body: hexapod
+  forward_axis: "+Z"
+  up_axis: "+Y"

@@ -1,0 +1,388 @@
+"""Load and validate robot YAML files into :class:`robots.description.Robot`.
+
+Every problem of a file is collected and reported at once, each naming the file, the joint
+(or section) and the field, e.g. ``hexapod.yaml: joint P2.lift: id: 300 is outside 0..252``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from dataclasses import MISSING, fields
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import yaml
+
+from driver.models import MODELS
+from gaitrun.errors import GaitrunError
+from robots.description import (
+    Bus, GaitDefaults, Geometry, Ground, Joint, Robot, Tracking,
+)
+
+# Ground models and the parameters each requires (SI units; see gaits/mechanics).
+GROUND_PARAMS: dict[str, tuple[str, ...]] = {
+    "isotropic_coulomb": ("mu",),
+    "anisotropic_coulomb": ("mu_forward", "mu_backward", "mu_lateral"),
+    "granular_rft": ("zeta_n_per_m3", "foot_area_m2", "depth_m", "slip_speed_m_s"),
+}
+BODY_MODES = ("none", "rule", "gm")
+AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
+
+_JOINT_NAME = re.compile(
+    r"^(?:(?P<side>[LRP])(?P<pair>\d+)\.(?P<leg_kind>lift|shoulder)"
+    r"|(?P<chain_kind>body|lateral|vertical)(?P<index>\d+))$"
+)
+_JOINT_KEYS = {"name", "id", "model", "zero_offset_deg", "direction", "limits_deg"}
+_TOP_KEYS = {"name", "description", "bus", "joints", "geometry", "ground", "gait", "tracking"}
+
+
+class _YamlLoader(yaml.SafeLoader):
+    """SafeLoader that also reads ``1e-3`` and ``2.0e5`` as numbers (YAML 1.2 floats)."""
+
+
+_YamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^[-+]?(?:[0-9][0-9_]*\.[0-9_]*|\.[0-9_]+|[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)?$
+                |^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$""", re.X),
+    list("-+0123456789."),
+)
+
+
+class RobotFileError(GaitrunError):
+    """A robot file that cannot be used; ``problems`` lists every located problem."""
+
+    def __init__(self, path: Path | str, problems: list[str]):
+        self.path = Path(path)
+        self.problems = list(problems)
+        head = f"{self.path}: {len(self.problems)} problem{'s' if len(self.problems) != 1 else ''}"
+        super().__init__(head + "".join(f"\n  {p}" for p in self.problems))
+
+
+def robots_dir() -> Path:
+    """Folder of the shipped robot files (package data of ``robots``)."""
+    return Path(str(resources.files("robots")))
+
+
+def list_robots() -> list[str]:
+    return sorted(p.stem for p in robots_dir().glob("*.yaml"))
+
+
+def resolve(name_or_path: str | Path) -> Path:
+    """A shipped robot name (``hexapod``) or a path to a YAML file."""
+    text = str(name_or_path)
+    candidate = Path(text).expanduser()
+    if candidate.suffix in (".yaml", ".yml") or candidate.exists():
+        if not candidate.is_file():
+            raise RobotFileError(candidate, ["file not found"])
+        return candidate
+    shipped = robots_dir() / f"{text}.yaml"
+    if shipped.is_file():
+        return shipped
+    raise GaitrunError(f"unknown robot {text!r}: not a file, and not one of {', '.join(list_robots())}")
+
+
+def load_robot(name_or_path: str | Path) -> Robot:
+    """Load, validate and freeze a robot description."""
+    path = resolve(name_or_path)
+    raw = path.read_bytes()
+    try:
+        data = yaml.load(raw.decode("utf-8"), Loader=_YamlLoader)
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        where = getattr(exc, "problem_mark", None)
+        loc = f"line {where.line + 1}: " if where is not None else ""
+        raise RobotFileError(path, [f"{loc}not valid YAML ({getattr(exc, 'problem', exc)})"]) from None
+    return _Builder(path, hashlib.sha256(raw).hexdigest()).build(data)
+
+
+class _Builder:
+    def __init__(self, path: Path, sha256: str):
+        self.path = path
+        self.sha256 = sha256
+        self.problems: list[str] = []
+
+    def problem(self, where: str, msg: str) -> None:
+        self.problems.append(f"{where}: {msg}")
+
+    # -- generic section handling -------------------------------------------------------
+    def section(self, data: dict, key: str, cls: type, where: str, required: bool = True) -> Any:
+        """Build dataclass ``cls`` from mapping ``data[key]``: unknown, missing, mistyped keys."""
+        sub = data.get(key)
+        if sub is None:
+            if required:
+                self.problem(where, "missing required section")
+                return None
+            sub = {}
+        if not isinstance(sub, dict):
+            self.problem(where, f"expected a mapping, got {type(sub).__name__}")
+            return None
+        spec = {f.name: f for f in fields(cls)}
+        for k in sub:
+            if k not in spec:
+                self.problem(f"{where}.{k}", f"unknown key (known: {', '.join(spec)})")
+        kwargs: dict[str, Any] = {}
+        complete = True
+        for name, f in spec.items():
+            if name not in sub:
+                if f.default is MISSING and f.default_factory is MISSING:
+                    self.problem(f"{where}.{name}", "missing required key")
+                    complete = False
+                continue
+            value = sub[name]
+            if not self.check_type(f"{where}.{name}", value, f.type):
+                complete = False
+                continue
+            kwargs[name] = float(value) if _is_float_type(f.type) and value is not None else value
+        return cls(**kwargs) if complete else None
+
+    def check_type(self, where: str, value: Any, annotation: str) -> bool:
+        ann = str(annotation)
+        if value is None:
+            if "None" in ann:
+                return True
+            self.problem(where, "must not be empty")
+            return False
+        if _is_float_type(ann):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                self.problem(where, f"expected a number, got {value!r}")
+                return False
+            return True
+        if ann.startswith("int"):
+            if isinstance(value, bool) or not isinstance(value, int):
+                self.problem(where, f"expected an integer, got {value!r}")
+                return False
+            return True
+        if ann.startswith("str"):
+            if not isinstance(value, str):
+                self.problem(where, f"expected text, got {value!r}")
+                return False
+            return True
+        return True
+
+    # -- the file ------------------------------------------------------------------------
+    def build(self, data: Any) -> Robot:
+        if not isinstance(data, dict):
+            raise RobotFileError(self.path, ["top level: expected a mapping of sections"])
+        for k in data:
+            if k not in _TOP_KEYS:
+                self.problem(str(k), f"unknown key (known: {', '.join(sorted(_TOP_KEYS))})")
+        name = data.get("name", self.path.stem)
+        if not isinstance(name, str) or not name:
+            self.problem("name", f"expected text, got {name!r}")
+            name = self.path.stem
+        description = data.get("description", "")
+        bus = self.section(data, "bus", Bus, "bus", required=False)
+        geometry = self.section(data, "geometry", Geometry, "geometry")
+        gait = self.section(data, "gait", GaitDefaults, "gait")
+        tracking = self.section(data, "tracking", Tracking, "tracking", required=False)
+        ground = self.ground(data.get("ground"))
+        joints = self.joints(data.get("joints"))
+        structure = self.structure(joints) if joints else None
+        self.check_values(geometry, gait, tracking, bus)
+        if self.problems or structure is None:
+            if not self.problems:
+                self.problem("joints", "no joints")
+            raise RobotFileError(self.path, self.problems)
+        kind, pairs, coupled, modules = structure
+        return Robot(
+            name=name, path=self.path.resolve(), sha256=self.sha256, description=str(description or ""),
+            kind=kind, pairs=pairs, coupled=coupled, modules=modules, bus=bus, joints=tuple(joints),
+            geometry=geometry, ground=ground, gait=gait, tracking=tracking,
+        )
+
+    def ground(self, sub: Any) -> Ground | None:
+        if sub is None:
+            self.problem("ground", "missing required section")
+            return None
+        if not isinstance(sub, dict):
+            self.problem("ground", "expected a mapping with 'model' and 'params'")
+            return None
+        for k in sub:
+            if k not in ("model", "params"):
+                self.problem(f"ground.{k}", "unknown key (known: model, params)")
+        model = sub.get("model")
+        if model not in GROUND_PARAMS:
+            self.problem("ground.model", f"unknown ground model {model!r} (known: {', '.join(GROUND_PARAMS)})")
+            return None
+        params = sub.get("params") or {}
+        if not isinstance(params, dict):
+            self.problem("ground.params", "expected a mapping of numbers")
+            return None
+        need = GROUND_PARAMS[model]
+        for k, v in params.items():
+            if k not in need:
+                self.problem(f"ground.params.{k}", f"unknown parameter for {model} (known: {', '.join(need)})")
+            elif isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0:
+                self.problem(f"ground.params.{k}", f"expected a non-negative number, got {v!r}")
+        for k in need:
+            if k not in params:
+                self.problem(f"ground.params.{k}", f"missing required parameter for {model}")
+        return Ground(model=model, params=MappingProxyType({k: float(v) for k, v in params.items()
+                                                           if k in need and isinstance(v, (int, float))}))
+
+    def joints(self, items: Any) -> list[Joint]:
+        if items is None:
+            self.problem("joints", "missing required section")
+            return []
+        if not isinstance(items, list):
+            self.problem("joints", "expected a list of joints")
+            return []
+        out: list[Joint] = []
+        ids: dict[int, str] = {}
+        names: set[str] = set()
+        for n, item in enumerate(items, 1):
+            if not isinstance(item, dict):
+                self.problem(f"joint #{n}", "expected a mapping")
+                continue
+            name = item.get("name")
+            where = f"joint {name}" if isinstance(name, str) else f"joint #{n}"
+            joint = self.joint(item, where)
+            if joint is None:
+                continue
+            if joint.name in names:
+                self.problem(where, "name: duplicate joint name")
+            names.add(joint.name)
+            if joint.id in ids:
+                self.problem(where, f"id: duplicate servo ID {joint.id} (also {ids[joint.id]})")
+            ids[joint.id] = joint.name
+            out.append(joint)
+        return out
+
+    def joint(self, item: dict, where: str) -> Joint | None:
+        before = len(self.problems)
+        for k in item:
+            if k not in _JOINT_KEYS:
+                self.problem(where, f"{k}: unknown key (known: {', '.join(sorted(_JOINT_KEYS))})")
+        for k in _JOINT_KEYS - {"zero_offset_deg", "direction"}:
+            if k not in item:
+                self.problem(where, f"{k}: missing required key")
+        name = item.get("name")
+        m = _JOINT_NAME.match(name) if isinstance(name, str) else None
+        if name is not None and m is None:
+            self.problem(where, f"name: {name!r} is not a joint name (L1.lift, R2.shoulder, P1.lift, body1, "
+                                "lateral1, vertical1, ...)")
+        model = MODELS.get(item.get("model")) if isinstance(item.get("model"), str) else None
+        if "model" in item and model is None:
+            self.problem(where, f"model: unknown servo model {item['model']!r} (known: {', '.join(MODELS)})")
+        sid = item.get("id")
+        if "id" in item:
+            if isinstance(sid, bool) or not isinstance(sid, int):
+                self.problem(where, f"id: expected an integer, got {sid!r}")
+            elif model is not None and not 0 <= sid <= model.max_id:
+                self.problem(where, f"id: {sid} is outside 0..{model.max_id} for {model.name}")
+        offset = item.get("zero_offset_deg", 0.0)
+        if isinstance(offset, bool) or not isinstance(offset, (int, float)):
+            self.problem(where, f"zero_offset_deg: expected a number, got {offset!r}")
+            offset = 0.0
+        direction = item.get("direction", 1)
+        if direction not in (1, -1) or isinstance(direction, bool):
+            self.problem(where, f"direction: expected 1 or -1, got {direction!r}")
+            direction = 1
+        limits = item.get("limits_deg")
+        if "limits_deg" in item:
+            if (not isinstance(limits, list) or len(limits) != 2
+                    or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in limits)):
+                self.problem(where, f"limits_deg: expected [low, high] in degrees, got {limits!r}")
+                limits = None
+            elif not limits[0] < limits[1]:
+                self.problem(where, f"limits_deg: low {limits[0]} must be below high {limits[1]}")
+                limits = None
+            elif model is not None:
+                half = model.range_deg / 2
+                if limits[1] - limits[0] > model.range_deg or max(abs(limits[0]), abs(limits[1])) > half:
+                    self.problem(where, f"limits_deg: {limits} exceeds the servo's {model.range_deg:g} deg "
+                                        f"range (-{half:g}..{half:g})")
+                else:
+                    servo = [offset + direction * v for v in limits]
+                    ticks = [model.deg_to_tick(s) for s in servo]
+                    if min(ticks) < -0.5 or max(ticks) > model.max_tick + 0.5:
+                        self.problem(where, f"limits_deg: with zero_offset_deg {offset:g} the limits map to "
+                                            f"ticks {round(min(ticks))}..{round(max(ticks))}, outside "
+                                            f"0..{model.max_tick}")
+        if len(self.problems) > before or m is None or model is None:
+            return None
+        if m["side"]:
+            kind, index, side = m["leg_kind"], int(m["pair"]), m["side"]
+        else:
+            kind, index, side = m["chain_kind"], int(m["index"]), None
+        if index < 1:
+            self.problem(where, "name: numbering starts at 1")
+            return None
+        return Joint(name=name, id=sid, servo=model, zero_offset_deg=float(offset), direction=int(direction),
+                     limits_deg=(float(limits[0]), float(limits[1])), kind=kind, index=index, side=side)
+
+    def structure(self, joints: list[Joint]) -> tuple[str, int, bool, int] | None:
+        """Check the joint set is a robot this project knows; return (kind, pairs, coupled, modules)."""
+        by = {(j.kind, j.index, j.side) for j in joints}
+        legs = [j for j in joints if j.kind in ("lift", "shoulder")]
+        chain = {k: sorted(j.index for j in joints if j.kind == k) for k in ("body", "lateral", "vertical")}
+        if chain["lateral"] or chain["vertical"]:
+            if legs or chain["body"]:
+                self.problem("joints", "a sidewinder (lateral/vertical joints) cannot also have legs or body joints")
+                return None
+            m = max(chain["lateral"] + chain["vertical"])
+            for k in ("lateral", "vertical"):
+                missing = sorted(set(range(1, m + 1)) - set(chain[k]))
+                if missing:
+                    self.problem("joints", f"sidewinder modules 1..{m} need {k}{{i}}; missing "
+                                           + ", ".join(f"{k}{i}" for i in missing))
+            return ("sidewinder", 0, False, m) if not self.problems else None
+        if not legs:
+            self.problem("joints", "no leg joints (L1.lift, L1.shoulder, ... or P1.lift, ...)")
+            return None
+        sides = {j.side for j in legs}
+        coupled = "P" in sides
+        if coupled and sides != {"P"}:
+            self.problem("joints", "coupled pairs (P1.lift, ...) cannot be mixed with independent legs (L1/R1)")
+            return None
+        pairs = max(j.index for j in legs)
+        for i in range(1, pairs + 1):
+            for s in (("P",) if coupled else ("L", "R")):
+                have = {k for k in ("lift", "shoulder") if ("lift" if k == "lift" else "shoulder", i, s) in by}
+                leg = f"{s}{i}"
+                if not have:
+                    self.problem(f"joint {leg}", f"pairs are numbered 1..{pairs}: leg {leg} has no joints")
+                elif have == {"lift"}:
+                    self.problem(f"joint {leg}.lift", f"leg {leg} has a lift but no shoulder ({leg}.shoulder)")
+                elif have == {"shoulder"}:
+                    self.problem(f"joint {leg}.shoulder", f"leg {leg} has a shoulder but no lift ({leg}.lift)")
+        body = chain["body"]
+        if body and body != list(range(1, pairs)):
+            self.problem("joints", f"{pairs} pairs need body joints body1..body{pairs - 1} (or none); "
+                                   f"found {', '.join(f'body{i}' for i in body)}")
+        return ("legged", pairs, coupled, 0) if not self.problems else None
+
+    def check_values(self, geometry: Geometry | None, gait: GaitDefaults | None,
+                     tracking: Tracking | None, bus: Bus | None) -> None:
+        if geometry is not None:
+            for f in fields(Geometry):
+                v = getattr(geometry, f.name)
+                if f.name != "com_offset_m" and v < 0 or f.name in ("body_length_m", "mass_kg",
+                                                                    "segment_length_m") and v <= 0:
+                    self.problem(f"geometry.{f.name}", f"must be positive, got {v:g}")
+        if gait is not None:
+            if gait.freq_hz <= 0:
+                self.problem("gait.freq_hz", f"must be positive, got {gait.freq_hz:g}")
+            if gait.body_mode not in BODY_MODES:
+                self.problem("gait.body_mode", f"unknown body mode {gait.body_mode!r} (known: {', '.join(BODY_MODES)})")
+            if not 0.0 <= gait.lift_smoothing <= 0.5:
+                self.problem("gait.lift_smoothing", f"must be within 0..0.5, got {gait.lift_smoothing:g}")
+            if not 0.0 < gait.D < 1.0:
+                self.problem("gait.D", f"must be within (0, 1), got {gait.D:g}")
+            if not 0.0 <= gait.phi < 1.0:
+                self.problem("gait.phi", f"must be within [0, 1), got {gait.phi:g}")
+        if tracking is not None:
+            for k in ("forward_axis", "up_axis"):
+                v = getattr(tracking, k)
+                if v not in AXES:
+                    self.problem(f"tracking.{k}", f"expected one of {', '.join(AXES)}, got {v!r}")
+            if tracking.forward_axis[1:] == tracking.up_axis[1:]:
+                self.problem("tracking", "forward_axis and up_axis must be different axes")
+        if bus is not None and bus.baud_rate not in (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000):
+            self.problem("bus.baud_rate", f"{bus.baud_rate} is not a Dynamixel baud rate")
+
+
+def _is_float_type(annotation: Any) -> bool:
+    return str(annotation).startswith("float")
