@@ -1,0 +1,66 @@
+"""Command-line options shared by the commands that build a gait (run, show, table, predict)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from gaits import Gait, make_gait
+from robots import Robot, load_robot
+
+
+def _fraction(text: str) -> float:
+    """A number, also written as a fraction (``2/3``) for ripple and wave gaits."""
+    try:
+        if "/" in text:
+            num, den = text.split("/", 1)
+            return float(num) / float(den)
+        return float(text)
+    except (ValueError, ZeroDivisionError):
+        raise argparse.ArgumentTypeError(f"expected a number or a fraction like 2/3, got {text!r}") from None
+
+
+def _radians(text: str) -> float:
+    """Radians, also as a multiple of pi (``-0.75pi``, ``pi/2``)."""
+    t = text.strip().lower().replace("π", "pi")
+    try:
+        if "pi" in t:
+            head, _, tail = t.partition("pi")
+            k = float(head) if head not in ("", "+", "-") else float(head + "1")
+            value = k * math.pi
+            if tail.startswith("/"):
+                value /= float(tail[1:])
+            elif tail:
+                raise ValueError
+            return value
+        return float(t)
+    except (ValueError, ZeroDivisionError):
+        raise argparse.ArgumentTypeError(f"expected radians (e.g. -2.36 or -0.75pi), got {text!r}") from None
+
+
+def add_robot_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("robot", metavar="ROBOT", help="shipped robot name (quadruped, hexapod, ...) or a YAML path")
+
+
+def add_gait_arguments(parser: argparse.ArgumentParser, body_modes=("none", "rule", "gm")) -> None:
+    """ROBOT --D --phi --body --phase-offset --freq --allow-clamp."""
+    add_robot_argument(parser)
+    parser.add_argument("--D", type=_fraction, default=None, metavar="D",
+                        help="duty factor in (0, 1) (default: the robot file's)")
+    parser.add_argument("--phi", type=_fraction, default=None, metavar="PHI",
+                        help="lateral phase lag in [0, 1) (default: the robot file's)")
+    parser.add_argument("--body", choices=body_modes, default=None,
+                        help="body-leg coordination: none (straight back), rule (-(phi+1/2)pi), gm "
+                             "(geometric mechanics); default: the robot file's")
+    parser.add_argument("--phase-offset", type=_radians, default=None, metavar="RAD",
+                        help="explicit body-leg phase offset phi_0 in rad (phase_b = phase_c + phi_0)")
+    parser.add_argument("--freq", type=float, default=None, metavar="HZ", help="gait frequency (default: robot file)")
+    parser.add_argument("--allow-clamp", action="store_true",
+                        help="clamp setpoints beyond the joint limits instead of refusing (clamping is reported)")
+
+
+def gait_from_args(args: argparse.Namespace, **kw) -> tuple[Robot, Gait]:
+    robot = load_robot(args.robot)
+    gait = make_gait(robot, D=args.D, phi=args.phi, body=args.body, phase_offset=args.phase_offset,
+                     freq_hz=args.freq, allow_clamp=args.allow_clamp, **kw)
+    return robot, gait

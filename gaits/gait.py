@@ -1,0 +1,249 @@
+"""A gait on a robot: Hildebrand parameters + body coordination -> every joint's setpoint.
+
+:func:`make_gait` validates what the robot can do and precomputes index arrays, so that
+:meth:`Gait.angles` for one tick is a handful of numpy operations (see benchmarks/).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+from gaitrun.errors import GaitrunError
+from gaits import hildebrand as hb
+from robots.description import Robot
+
+BODY_MODES = ("none", "rule", "gm", "offset")
+_TOL = 1e-9
+
+
+class GaitError(GaitrunError):
+    """A gait the robot cannot realise, or parameters outside their domain."""
+
+
+@dataclass(frozen=True)
+class Gait:
+    robot: Robot
+    D: float
+    phi: float
+    body: str  # 'none' | 'rule' | 'gm' | 'offset'
+    phase_offset: float  # phi_0 in rad: phase_b = phase_c + phi_0
+    amp_shoulder_deg: float
+    amp_body_deg: float
+    freq_hz: float
+    lift_smoothing: float
+    ideal_legs: bool = False  # True: coupled pairs modelled as independent legs (prediction only)
+    clamped: Mapping[str, tuple[float, float]] = field(default_factory=dict)  # joint -> requested range
+    phase_offset_source: str = ""  # how phi_0 was obtained (for run logs)
+
+    # -- precomputed layout, filled in __post_init__ -----------------------------------
+    def __post_init__(self) -> None:
+        r = self.robot
+        if r.kind == "sidewinder":
+            pair = np.arange(1, r.modules + 1)
+            right = np.zeros(r.modules, dtype=bool)
+        else:
+            pair = np.repeat(np.arange(1, r.pairs + 1), 2)
+            right = np.tile([False, True], r.pairs)
+        leg_offset = np.mod(hb.TWO_PI * (pair - 1) * self.phi + np.pi * right, hb.TWO_PI)
+        leg_of = {name: k for k, name in enumerate(r.legs)}
+        kinds = np.array([j.kind for j in r.joints])
+        follow = np.zeros(len(r.joints), dtype=np.int64)  # leg (for leg joints) or wave index
+        for n, j in enumerate(r.joints):
+            if j.kind in ("lift", "shoulder"):
+                follow[n] = leg_of[("L" if j.side == "P" else j.side) + str(j.index)]
+            elif j.kind == "vertical":
+                follow[n] = leg_of[f"S{j.index}"]
+            else:
+                follow[n] = j.index - 1
+        lo = np.array([j.limits_deg[0] for j in r.joints])
+        hi = np.array([j.limits_deg[1] for j in r.joints])
+        scale = np.array([j.direction / j.servo.deg_per_tick for j in r.joints])
+        bias = np.array([j.servo.center_tick + j.zero_offset_deg / j.servo.deg_per_tick for j in r.joints])
+        lift_mask = (kinds == "lift") | (kinds == "vertical")
+        wave_mask = (kinds == "body") | (kinds == "lateral")
+        object.__setattr__(self, "_leg_offset", leg_offset)
+        object.__setattr__(self, "_shoulder", np.flatnonzero(kinds == "shoulder"))
+        object.__setattr__(self, "_shoulder_leg", follow[kinds == "shoulder"])
+        object.__setattr__(self, "_lift", np.flatnonzero(lift_mask))
+        object.__setattr__(self, "_lift_leg", follow[lift_mask])
+        object.__setattr__(self, "_wave", np.flatnonzero(wave_mask))
+        object.__setattr__(self, "_wave_lag", hb.TWO_PI * follow[wave_mask] * self.phi)
+        object.__setattr__(self, "_lo", lo)
+        object.__setattr__(self, "_hi", hi)
+        object.__setattr__(self, "_scale", scale)
+        object.__setattr__(self, "_bias", bias)
+        object.__setattr__(self, "_clamp", bool(self.clamped))
+
+    # -- names -------------------------------------------------------------------------
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.robot.joint_names
+
+    @property
+    def leg_names(self) -> tuple[str, ...]:
+        return self.robot.legs
+
+    @property
+    def columns(self) -> list[str]:
+        """Gait-table columns: phase_c, phase_b, joints (deg), contact.<leg> (0/1)."""
+        return ["phase_c", "phase_b", *self.joint_names, *(f"contact.{leg}" for leg in self.leg_names)]
+
+    # -- evaluation --------------------------------------------------------------------
+    def phase_b(self, phase_c):
+        return np.mod(np.asarray(phase_c, dtype=float) + self.phase_offset, hb.TWO_PI)
+
+    def leg_phases(self, phase_c):
+        """psi for every leg (..., n_legs), legs in ``leg_names`` order."""
+        return np.mod(np.asarray(phase_c, dtype=float)[..., None] + self._leg_offset, hb.TWO_PI)
+
+    def contacts(self, phase_c):
+        """Exact contact state (..., n_legs) of eq. 2, never smoothed."""
+        return hb.contact(self.leg_phases(phase_c), self.D)
+
+    def angles(self, phase_c):
+        """Every joint's angle (..., n_joints) in degrees, joint frame, robot-file order."""
+        phase_c = np.asarray(phase_c, dtype=float)
+        psi = self.leg_phases(phase_c)
+        g = self.robot.gait
+        out = np.empty(phase_c.shape + (len(self.robot.joints),))
+        out[..., self._shoulder] = hb.shoulder_angle(psi[..., self._shoulder_leg], self.D, self.amp_shoulder_deg)
+        out[..., self._lift] = hb.lift_angle(psi[..., self._lift_leg], self.D, g.lift_stance_deg,
+                                             g.lift_swing_deg, self.lift_smoothing)
+        out[..., self._wave] = self.amp_body_deg * np.cos(
+            (phase_c + self.phase_offset)[..., None] - self._wave_lag)
+        if self._clamp:
+            np.clip(out, self._lo, self._hi, out=out)
+        return out
+
+    def ticks(self, phase_c):
+        """Servo ticks (..., n_joints) for :meth:`angles` (zero offset and direction applied)."""
+        return self.angles_to_ticks(self.angles(phase_c))
+
+    def angles_to_ticks(self, angles_deg):
+        return np.rint(self._bias + self._scale * np.asarray(angles_deg)).astype(np.int64)
+
+    def table(self, samples: int = 100) -> np.ndarray:
+        """The gait table (samples x columns) at phase_c = 2 pi k / samples."""
+        phase_c = hb.TWO_PI * np.arange(samples) / samples
+        return np.column_stack([phase_c, self.phase_b(phase_c), self.angles(phase_c), self.contacts(phase_c)])
+
+    def joint_ranges(self) -> dict[str, tuple[float, float]]:
+        """Each joint's exact (min, max) over a cycle, from the formulas' extremes."""
+        return {n: r for n, r in zip(self.joint_names, _analytic_ranges(self))}
+
+    def describe(self) -> dict:
+        """Parameters as plain data (run logs, JSON)."""
+        return {
+            "D": self.D, "phi": self.phi, "body": self.body, "phase_offset": self.phase_offset,
+            "phase_offset_source": self.phase_offset_source,
+            "amp_shoulder_deg": self.amp_shoulder_deg, "amp_body_deg": self.amp_body_deg,
+            "freq_hz": self.freq_hz, "lift_smoothing": self.lift_smoothing,
+            "clamped": {k: list(v) for k, v in self.clamped.items()},
+        }
+
+
+def _analytic_ranges(g: Gait) -> list[tuple[float, float]]:
+    stance, swing = g.robot.gait.lift_stance_deg, g.robot.gait.lift_swing_deg
+    out = []
+    for j in g.robot.joints:
+        if j.kind == "shoulder":
+            a = abs(g.amp_shoulder_deg)
+        elif j.kind in ("body", "lateral"):
+            a = abs(g.amp_body_deg)
+        else:
+            out.append((min(stance, swing), max(stance, swing)))
+            continue
+        out.append((-a, a))
+    return out
+
+
+def make_gait(robot: Robot, D: float | None = None, phi: float | None = None, body: str | None = None,
+              phase_offset: float | None = None, *, amp_shoulder_deg: float | None = None,
+              amp_body_deg: float | None = None, freq_hz: float | None = None,
+              lift_smoothing: float | None = None, allow_clamp: bool = False,
+              ideal_legs: bool = False) -> Gait:
+    """Build and validate a gait; defaults come from the robot file's ``gait`` section.
+
+    ``body``: 'none' (straight back), 'rule' (phi_0 = -(phi + 1/2) pi), 'gm' (geometric
+    mechanics); an explicit ``phase_offset`` (rad) overrides the mode. Raises GaitError with
+    the reason for anything the robot cannot do; ``allow_clamp`` turns out-of-limit setpoints
+    into clamped ones, listed in ``Gait.clamped``.
+    """
+    d = robot.gait
+    D = d.D if D is None else float(D)
+    phi = d.phi if phi is None else float(phi)
+    if not (0.0 < D < 1.0) or not np.isfinite(D):
+        raise GaitError(f"duty factor D must be within (0, 1), got {D:g}")
+    if not (0.0 <= phi < 1.0) or not np.isfinite(phi):
+        raise GaitError(f"lateral phase lag phi must be within [0, 1), got {phi:g}")
+    if robot.coupled and not ideal_legs and abs(D - 0.5) > _TOL:
+        raise GaitError(
+            f"{robot.name} drives each leg pair with one rocker lift and one bar shoulder: the rocker "
+            f"cannot lift both feet and the bar mirrors the legs, so eq. 3 holds on both sides only at "
+            f"D = 0.5 (got D = {D:g})")
+    freq = d.freq_hz if freq_hz is None else float(freq_hz)
+    if not freq > 0 or not np.isfinite(freq):
+        raise GaitError(f"gait frequency must be positive, got {freq:g} Hz")
+    smoothing = d.lift_smoothing if lift_smoothing is None else float(lift_smoothing)
+    if not 0.0 <= smoothing <= 0.5:
+        raise GaitError(f"lift smoothing must be within 0..0.5 of the swing, got {smoothing:g}")
+
+    mode = body or d.body_mode
+    if phase_offset is not None:
+        if body not in (None, "offset"):
+            raise GaitError(f"--phase-offset sets the body-leg phase itself; it cannot be combined with body {body!r}")
+        mode, phi0, source = "offset", float(phase_offset), "given"
+    elif mode == "none":
+        phi0, source = 0.0, "none (straight back)"
+    elif mode == "rule":
+        phi0, source = float(hb.rule_phase_offset(phi)), "rule: -(phi + 1/2) pi"
+    elif mode == "gm":
+        phi0, source = _gm_phase_offset(robot, D, phi)
+    else:
+        raise GaitError(f"unknown body mode {mode!r} (choose none, rule, gm, or give a phase offset)")
+    if not np.isfinite(phi0):
+        raise GaitError(f"phase offset must be a finite number of radians, got {phi0}")
+
+    if robot.kind == "sidewinder":
+        a_s = 0.0
+        a_b = hb.sidewinder_amplitude_deg(phi) if amp_body_deg is None and d.amp_body_deg is None else (
+            d.amp_body_deg if amp_body_deg is None else float(amp_body_deg))
+    else:
+        a_s = d.amp_shoulder_deg if amp_shoulder_deg is None else float(amp_shoulder_deg)
+        a_b = (d.amp_body_deg or 0.0) if amp_body_deg is None else float(amp_body_deg)
+    if mode == "none":
+        a_b = 0.0
+
+    gait = Gait(robot=robot, D=D, phi=phi, body=mode, phase_offset=phi0, amp_shoulder_deg=float(a_s or 0.0),
+                amp_body_deg=float(a_b), freq_hz=freq, lift_smoothing=smoothing, ideal_legs=ideal_legs,
+                phase_offset_source=source)
+    over = {n: r for n, r, j in zip(gait.joint_names, _analytic_ranges(gait), robot.joints)
+            if r[0] < j.limits_deg[0] - _TOL or r[1] > j.limits_deg[1] + _TOL}
+    if over and not allow_clamp:
+        name, (lo, hi) = next(iter(over.items()))
+        lim = robot.joint(name).limits_deg
+        more = f" (and {len(over) - 1} more joint{'s' if len(over) > 2 else ''})" if len(over) > 1 else ""
+        raise GaitError(f"{name} would reach {lo:g}..{hi:g} deg, beyond its limits {lim[0]:g}..{lim[1]:g}"
+                        f"{more}; lower the amplitude or allow clamping")
+    if over:
+        gait = _with_clamp(gait, over)
+    return gait
+
+
+def _with_clamp(gait: Gait, over: dict) -> Gait:
+    fields_ = {k: getattr(gait, k) for k in Gait.__dataclass_fields__}
+    fields_["clamped"] = MappingProxyType(dict(over))
+    return Gait(**fields_)
+
+
+def _gm_phase_offset(robot: Robot, D: float, phi: float) -> tuple[float, str]:
+    try:
+        from gaits.mechanics.predict import gm_phase_offset
+    except ImportError:
+        raise GaitError("body mode 'gm' needs the geometric-mechanics model, which is not available yet; "
+                        "use --body rule or --phase-offset") from None
+    return float(gm_phase_offset(robot, D, phi)), "gm: maximises predicted forward displacement per cycle"

@@ -1,0 +1,70 @@
+"""The extended Hildebrand prescription (paper eqs. 2-4), pure and vectorised.
+
+Conventions are fixed in ../shared/method.md: phases in radians, pairs numbered from the
+head (1-based), right legs half a cycle behind the left ones, shoulder angles positive
+toward the head, body angles counter-clockwise seen from above.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+SIDEWINDER_AMPLITUDE_PER_PHI = 5.6  # rad per unit phase lag (paper, Materials and Methods)
+
+
+def leg_phase(phase_c, pair, phi, right=False):
+    """Leg phase psi of pair ``pair`` (1-based): left psi = phase_c + 2pi(i-1)phi, right = left + pi."""
+    psi = np.asarray(phase_c, dtype=float) + TWO_PI * (np.asarray(pair) - 1) * phi + np.pi * np.asarray(right)
+    return np.mod(psi, TWO_PI)
+
+
+def contact(psi, D):
+    """Stance (1) when psi < 2 pi D, swing (0) otherwise (eq. 2)."""
+    return (np.asarray(psi) < TWO_PI * D).astype(np.int8)
+
+
+def shoulder_angle(psi, D, amplitude):
+    """Fore/aft leg angle (eq. 3): +A at touchdown (psi=0), -A at lift-off (psi=2 pi D), continuous."""
+    psi = np.asarray(psi, dtype=float)
+    stance = psi < TWO_PI * D
+    return np.where(
+        stance,
+        amplitude * np.cos(psi / (2.0 * D)),
+        -amplitude * np.cos((psi - TWO_PI * D) / (2.0 * (1.0 - D))),
+    )
+
+
+def body_wave(phase_b, joint, phi, amplitude):
+    """Body joint j (1-based from the head): alpha_j = A cos(phase_b - 2 pi (j-1) phi) (eq. 4)."""
+    return amplitude * np.cos(np.asarray(phase_b, dtype=float) - TWO_PI * (np.asarray(joint) - 1) * phi)
+
+
+def swing_weight(psi, D, smoothing=0.0):
+    """0 in stance, 1 in swing; with ``smoothing`` s > 0, raised-cosine ramps of s x swing length.
+
+    The ramps lie inside the swing window (up after lift-off, down before touchdown), so the
+    contact timing of eq. 2 is never moved: at lift-off and touchdown the weight is 0.
+    """
+    psi = np.asarray(psi, dtype=float)
+    if smoothing <= 0.0:
+        return (psi >= TWO_PI * D).astype(float)
+    # u < 0 in stance, 0..1 across the swing; the clip makes stance exactly 0.
+    u = (psi - TWO_PI * D) * (1.0 / (TWO_PI * (1.0 - D)))
+    edge = np.clip(np.minimum(u, 1.0 - u) * (1.0 / smoothing), 0.0, 1.0)
+    return 0.5 - 0.5 * np.cos(np.pi * edge)
+
+
+def lift_angle(psi, D, stance_deg, swing_deg, smoothing=0.0):
+    """Lift (or sidewinder vertical) joint: its stance angle in stance, its swing angle in swing."""
+    return stance_deg + (swing_deg - stance_deg) * swing_weight(psi, D, smoothing)
+
+
+def rule_phase_offset(phi):
+    """The paper's empirical coordination phi_bc = (phi + 1/2) pi, as phi_0 = -phi_bc."""
+    return -(phi + 0.5) * np.pi
+
+
+def sidewinder_amplitude_deg(phi):
+    """Lateral-wave amplitude 5.6 phi rad (constant relative curvature), in degrees."""
+    return float(np.degrees(SIDEWINDER_AMPLITUDE_PER_PHI * phi))

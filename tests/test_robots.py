@@ -1,0 +1,126 @@
+"""Robot files: the shipped ones load; every validation problem is located and reported at once."""
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from gaitrun.cli import main
+from robots import RobotFileError, list_robots, load_robot
+
+GOOD = textwrap.dedent("""\
+    name: tiny
+    joints:
+      - {name: L1.lift, id: 1, model: XL-320, limits_deg: [-30, 30]}
+      - {name: L1.shoulder, id: 2, model: XL-320, limits_deg: [-45, 45]}
+      - {name: R1.lift, id: 3, model: XL-320, direction: -1, limits_deg: [-30, 30]}
+      - {name: R1.shoulder, id: 4, model: XL-320, direction: -1, limits_deg: [-45, 45]}
+    geometry: {body_length_m: 0.2, mass_kg: 0.2, segment_length_m: 0.1, hip_half_width_m: 0.03, leg_length_m: 0.05}
+    ground: {model: isotropic_coulomb, params: {mu: 0.4}}
+    gait: {amp_shoulder_deg: 20, amp_body_deg: 0, lift_stance_deg: 0, lift_swing_deg: 20, freq_hz: 1e0}
+    """)
+
+
+def write(tmp_path, text, name="robot.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_shipped_robots_load_with_the_papers_servo_counts():
+    assert list_robots() == ["hexapod", "myriapod", "quadruped", "sidewinder"]
+    count = {n: {} for n in list_robots()}
+    for n in list_robots():
+        for j in load_robot(n).joints:
+            count[n][j.model] = count[n].get(j.model, 0) + 1
+    assert count["quadruped"] == {"XL-320": 8, "AX-12A": 1}
+    assert count["hexapod"] == {"XL-320": 8}
+    assert count["myriapod"] == {"XL-320": 23}
+    assert count["sidewinder"] == {"AX-12A": 14}
+    r = load_robot("myriapod")
+    assert (r.pairs, r.coupled, len(r.joints_of("body"))) == (8, True, 7)
+    assert load_robot("sidewinder").legs == tuple(f"S{i}" for i in range(1, 8))
+
+
+def test_load_by_path_and_tick_conversion(tmp_path):
+    r = load_robot(write(tmp_path, GOOD))
+    assert r.name == "tiny" and r.gait.freq_hz == 1.0 and len(r.sha256) == 64
+    j = r.joint("R1.shoulder")
+    # direction -1: +30 joint deg -> -30 servo deg -> 512 - 30 / (300/1024) = 409.6 -> 410
+    assert j.to_ticks(30.0) == 410 and r.joint("L1.shoulder").to_ticks(30.0) == 614
+    assert j.to_deg(410) == pytest.approx(29.8828125)  # one tick = 0.29296875 deg
+    assert j.tick_limits == (358, 666)
+    np.testing.assert_allclose(j.to_deg(j.to_ticks(np.array([-12.0, 7.5]))), [-12.0, 7.5], atol=0.15)
+
+
+def test_every_problem_is_reported_with_its_location(tmp_path):
+    bad = textwrap.dedent("""\
+        name: broken
+        colour: red
+        joints:
+          - {name: L1.lift, id: 1, model: XL-320, limits_deg: [-30, 30]}
+          - {name: L1.shoulder, id: 1, model: XL-320, limits_deg: [-45, 45]}
+          - {name: R1.lift, id: 3, model: XL-999, limits_deg: [-30, 30]}
+          - {name: R1.shoulder, id: 300, model: AX-12A, limits_deg: [-45, 45]}
+          - {name: L2.lift, id: 5, model: XL-320, limits_deg: [-200, 30]}
+          - {name: R2.lift, id: 6, model: XL-320, zero_offset_deg: 140, limits_deg: [-30, 30]}
+          - {name: R2.shoulder, id: 7, model: XL-320, limts_deg: [-30, 30]}
+          - {name: body1, id: 8, model: AX-12A, limits_deg: [-30, 30]}
+          - {name: body2, id: 9, model: AX-12A, limits_deg: [-30, 30]}
+        geometry: {body_length_m: 0.2, segment_length_m: 0.1}
+        ground: {model: isotropic_coulomb, params: {mu: 0.4}}
+        gait: {amp_shoulder_deg: 20, amp_body_deg: 0, lift_stance_deg: 0, lift_swing_deg: 20, freq_hz: 1}
+        """)
+    path = write(tmp_path, bad, "broken.yaml")
+    with pytest.raises(RobotFileError) as info:
+        load_robot(path)
+    msg = str(info.value)
+    problems = info.value.problems
+    assert msg.startswith(str(path))
+    expect = [
+        "colour: unknown key",
+        "joint L1.shoulder: id: duplicate servo ID 1 (also L1.lift)",
+        "joint R1.lift: model: unknown servo model 'XL-999'",
+        "joint R1.shoulder: id: 300 is outside 0..252 for AX-12A",
+        "joint L2.lift: limits_deg: [-200, 30] exceeds the servo's 300 deg range",
+        "joint R2.lift: limits_deg: with zero_offset_deg 140 the limits map to ticks",
+        "joint R2.shoulder: limts_deg: unknown key",
+        "joint R2.shoulder: limits_deg: missing required key",
+        "geometry.mass_kg: missing required key",
+    ]
+    for e in expect:
+        assert any(e in p for p in problems), (e, problems)
+
+
+def test_structure_problems(tmp_path):
+    lift_only = GOOD.replace("  - {name: R1.shoulder, id: 4, model: XL-320, direction: -1, limits_deg: [-45, 45]}\n", "")
+    with pytest.raises(RobotFileError, match=r"joint R1.lift: leg R1 has a lift but no shoulder"):
+        load_robot(write(tmp_path, lift_only))
+    extra_body = GOOD.replace("geometry:", "  - {name: body2, id: 9, model: XL-320, limits_deg: [-30, 30]}\ngeometry:")
+    with pytest.raises(RobotFileError, match=r"1 pairs need body joints body1..body0 \(or none\); found body2"):
+        load_robot(write(tmp_path, extra_body))
+    bad_ground = GOOD.replace("params: {mu: 0.4}", "params: {mu: 0.4, muu: 1}")
+    with pytest.raises(RobotFileError, match=r"ground.params.muu: unknown parameter"):
+        load_robot(write(tmp_path, bad_ground))
+    with pytest.raises(RobotFileError, match=r"line 2: not valid YAML"):
+        load_robot(write(tmp_path, "name: x\n  joints: [\n"))
+
+
+def test_check_command(tmp_path, capsys):
+    assert main(["check", "quadruped"]) == 0
+    out = capsys.readouterr().out
+    assert "body1" in out and "AX-12A" in out and "ok: 9 joints" in out
+    path = write(tmp_path, GOOD.replace("id: 3", "id: 1"))
+    assert main(["check", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert "joint R1.lift: id: duplicate servo ID 1" in err
+
+
+def test_unknown_robot_is_one_line_without_traceback():
+    p = subprocess.run([sys.executable, "-m", "gaitrun", "show", "nosuchbot"], capture_output=True, text=True)
+    assert p.returncode == 1
+    assert "Traceback" not in p.stderr
+    assert p.stderr.strip().splitlines() == ["error: unknown robot 'nosuchbot': not a file, and not one of "
+                                             "hexapod, myriapod, quadruped, sidewinder"]
