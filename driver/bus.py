@@ -1,0 +1,520 @@
+"""The Dynamixel bus on dynamixel-sdk: one serial port, one PortHandler, both packet handlers.
+
+Each servo speaks the protocol of its model (AX-12A: 1.0, XL-320: 2.0); operations on many
+servos are grouped per protocol: one sync write per protocol, Protocol 2.0 sync reads,
+Protocol 1.0 reads one servo at a time. Every SDK result is checked and turned into a typed
+error (:mod:`driver.errors`) naming the servo, the operation and the SDK's words; reads and
+(idempotent) writes are retried a bounded number of times. Closing disables torque first.
+The port has no lock in the SDK; this class serialises its own calls with one.
+"""
+
+from __future__ import annotations
+
+import termios
+import threading
+import warnings
+from dataclasses import dataclass
+from typing import Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+from dynamixel_sdk import (COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, GroupSyncRead, GroupSyncWrite,
+                           PacketHandler, PortHandler)
+from serial import SerialException
+
+from driver import protocol as wire
+from driver.errors import (AdapterUnplugged, BusError, CorruptReply, PortError, RobotMismatch, ServoCommandError,
+                           ServoError, ServoHardwareError, ServoTimeout)
+from driver.models import MODELS_BY_NUMBER, ServoModel, get_model, model_name
+from driver.ports import latency_advice, latency_timer
+
+SDK_LATENCY_MS = 16.0  # dynamixel_sdk.port_handler.LATENCY_TIMER
+_PORT_ERRORS = (SerialException, OSError, termios.error)
+
+
+class LatencyWarning(UserWarning):
+    """The adapter's FTDI latency timer is above 1 ms."""
+
+
+@dataclass(frozen=True)
+class ServoSpec:
+    """A servo the bus drives: ID, model, optional joint name and angle limits in ticks."""
+
+    id: int
+    model: ServoModel
+    name: str = ""
+    limits_ticks: tuple[int, int] | None = None  # (cw, ccw) = (low, high) tick
+
+    @property
+    def protocol(self) -> float:
+        return self.model.protocol
+
+    @classmethod
+    def of(cls, item) -> "ServoSpec":
+        """From a robots Joint, an (id, model) pair or a ServoSpec."""
+        if isinstance(item, ServoSpec):
+            return item
+        if isinstance(item, tuple):
+            servo_id, model = item
+            return cls(int(servo_id), get_model(model) if isinstance(model, str) else model)
+        model = item.servo
+        lo, hi = item.tick_limits
+        lo, hi = max(lo, 0), min(hi, model.max_tick)
+        return cls(int(item.id), model, item.name, (lo, hi))
+
+
+@dataclass(frozen=True)
+class Found:
+    """A servo that answered a ping."""
+
+    id: int
+    protocol: float
+    model_number: int
+
+    @property
+    def model(self) -> str:
+        return model_name(self.model_number)
+
+
+@dataclass(frozen=True)
+class Health:
+    id: int
+    model: str
+    protocol: float
+    voltage_v: float
+    temperature_c: int
+    errors: tuple[str, ...]  # hardware faults reported (status bits / Hardware Error Status)
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors
+
+    def as_dict(self) -> dict:
+        return {"id": self.id, "model": self.model, "protocol": self.protocol, "voltage_v": self.voltage_v,
+                "temperature_c": self.temperature_c, "errors": list(self.errors)}
+
+
+class _Port(PortHandler):
+    """PortHandler whose reply timeout uses the adapter's real latency timer, not a fixed 16 ms."""
+
+    def __init__(self, name: str, latency_ms: float) -> None:
+        super().__init__(name)
+        self.latency_ms = latency_ms
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 - SDK API
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+
+
+def _servo_specs(servos) -> list[ServoSpec]:
+    items = servos.joints if hasattr(servos, "joints") else servos
+    specs = [ServoSpec.of(s) for s in items]
+    ids = [s.id for s in specs]
+    if len(set(ids)) != len(ids):
+        raise BusError(f"duplicate servo IDs: {sorted({i for i in ids if ids.count(i) > 1})}")
+    return specs
+
+
+class Bus:
+    """``Bus(port, robot_or_servos, baud)``; ``with Bus(...) as bus: bus.verify(); bus.configure()``.
+
+    ``servos`` is a robot (``robots.load_robot``), its joints, or (id, model) pairs. ``baud``
+    defaults to the robot's. ``latency_ms`` is the adapter latency the reply timeout allows
+    for (default: the FTDI latency timer read from sysfs, else the SDK's 16 ms).
+    """
+
+    def __init__(self, port: str, servos=(), baud: int | None = None, *, retries: int = 2,
+                 latency_ms: float | None = None) -> None:
+        self.port_name = port
+        self.specs = _servo_specs(servos)
+        self.by_id = {s.id: s for s in self.specs}
+        robot_baud = getattr(getattr(servos, "bus", None), "baud_rate", None)
+        self.baud = int(baud or robot_baud or 1_000_000)
+        self.robot_name = getattr(servos, "name", "")
+        self.retries = int(retries)
+        self.latency_ms = latency_ms
+        self._port: _Port | None = None
+        self._ph = {1.0: PacketHandler(1.0), 2.0: PacketHandler(2.0)}
+        self._lock = threading.RLock()
+
+    # ---- port ----------------------------------------------------------------------
+    def open(self) -> "Bus":
+        if self._port is not None:
+            return self
+        measured = latency_timer(self.port_name)
+        advice = latency_advice(self.port_name, measured)
+        if advice:
+            warnings.warn(advice, LatencyWarning, stacklevel=2)
+        latency = self.latency_ms if self.latency_ms is not None else (measured or SDK_LATENCY_MS)
+        port = _Port(self.port_name, float(latency))
+        try:
+            port.openPort()
+        except _PORT_ERRORS as exc:
+            raise PortError(f"cannot open {self.port_name}: {exc}") from None
+        try:
+            ok = port.setBaudRate(self.baud)
+        except _PORT_ERRORS as exc:
+            raise PortError(f"cannot set {self.port_name} to {self.baud} bps: {exc}") from None
+        if not ok:
+            port.closePort()
+            raise PortError(f"{self.port_name}: baud rate {self.baud} is not one the SDK supports")
+        self._port = port
+        return self
+
+    def close(self, *, torque_off: bool = True) -> None:
+        """Disable torque on every servo (best effort, one sync write per protocol), then close."""
+        if self._port is None:
+            return
+        try:
+            if torque_off and self.specs:
+                self.torque(False, verify=False)
+        except BusError:
+            pass
+        finally:
+            try:
+                self._port.closePort()
+            except _PORT_ERRORS:
+                pass
+            self._port = None
+
+    def __enter__(self) -> "Bus":
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def is_open(self) -> bool:
+        return self._port is not None
+
+    # ---- SDK plumbing ----------------------------------------------------------------
+    def _sdk(self, op: str, fn: Callable, *args):
+        """Call an SDK function on the port; a vanished port becomes AdapterUnplugged."""
+        port = self._port
+        if port is None:
+            raise PortError(f"{self.port_name}: {op} on a closed bus")
+        try:
+            return fn(port, *args)
+        except _PORT_ERRORS as exc:
+            port.is_using = False
+            raise AdapterUnplugged(self.port_name, op, str(exc)) from None
+
+    def _raise_for(self, servo_id: int, op: str, protocol: float, result: int, error: int,
+                   model: ServoModel | None = None) -> None:
+        """Typed error for an SDK result and status error byte (no-op when both are clean)."""
+        ph = self._ph[protocol]
+        if result == COMM_RX_TIMEOUT:
+            raise ServoTimeout(servo_id, op, "no status packet " + ph.getTxRxResult(result), protocol)
+        if result == COMM_RX_CORRUPT:
+            raise CorruptReply(servo_id, op, "corrupt status packet " + ph.getTxRxResult(result), protocol)
+        if result != COMM_SUCCESS:
+            raise ServoError(servo_id, op, ph.getTxRxResult(result) or f"SDK result {result}", protocol)
+        if not error:
+            return
+        names = wire.decode_error(protocol, error)
+        hardware = [n for n in names if n in wire.HARDWARE_ERRORS1]
+        if "hardware_alert" in names:
+            hardware += self._hardware_error_status(servo_id, model) or ["hardware_alert"]
+        if hardware:
+            raise ServoHardwareError(servo_id, op, hardware, protocol)
+        raise ServoCommandError(servo_id, op, names, protocol)
+
+    def _hardware_error_status(self, servo_id: int, model: ServoModel | None) -> list[str]:
+        """Names in a Protocol 2.0 servo's Hardware Error Status register (for an alert bit)."""
+        model = model or (self.by_id[servo_id].model if servo_id in self.by_id else None)
+        if model is None or not model.has("hardware_error_status"):
+            return []
+        item = model.item("hardware_error_status")
+        value, result, _ = self._sdk("read hardware error status", self._ph[2.0].read1ByteTxRx, servo_id,
+                                     item.address)
+        return list(wire.decode_fault_bits(model.fault_bits, value)) if result == COMM_SUCCESS else []
+
+    def _retry(self, fn: Callable, retries: int | None = None):
+        """Run ``fn`` again after a timeout or corrupt reply, at most ``retries`` more times."""
+        attempts = (self.retries if retries is None else retries) + 1
+        for attempt in range(attempts):
+            try:
+                return fn()
+            except (ServoTimeout, CorruptReply):
+                if attempt == attempts - 1:
+                    raise
+
+    def _spec(self, servo_id: int) -> ServoSpec:
+        try:
+            return self.by_id[servo_id]
+        except KeyError:
+            raise BusError(f"servo {servo_id} is not one of this bus's servos") from None
+
+    # ---- single servo ---------------------------------------------------------------
+    def ping(self, servo_id: int, protocol: float | None = None, *, retries: int | None = None) -> int:
+        """Model number of the servo (its model's protocol, or ``protocol``); ServoTimeout if silent."""
+        protocol = protocol or self._spec(servo_id).protocol
+
+        def once():
+            with self._lock:
+                number, result, _error = self._sdk("ping", self._ph[protocol].ping, servo_id)
+            # A servo with a hardware fault still answers; reads and health report the fault.
+            self._raise_for(servo_id, "ping", protocol, result, 0)
+            return number
+
+        return self._retry(once, retries)
+
+    def read(self, servo_id: int, item: str) -> int:
+        """One control-table item of one servo."""
+        spec = self._spec(servo_id)
+        it = spec.model.item(item)
+        data, _ = self._read_block(spec, it.address, it.size, f"read {item}")
+        return int.from_bytes(data, "little")
+
+    def _read_block(self, spec: ServoSpec, address: int, length: int, op: str, *,
+                    check_hardware: bool = True) -> tuple[bytes, int]:
+        """Data and status error byte of one READ; ``check_hardware=False`` leaves hardware
+        fault bits to the caller (health) instead of raising ServoHardwareError."""
+        ph = self._ph[spec.protocol]
+
+        def once():
+            with self._lock:
+                data, result, error = self._sdk(op, ph.readTxRx, spec.id, address, length)
+            if result == COMM_SUCCESS and not error and len(data) != length:
+                result = COMM_RX_CORRUPT
+            if check_hardware:
+                self._raise_for(spec.id, op, spec.protocol, result, error, spec.model)
+            else:
+                self._raise_for(spec.id, op, spec.protocol, result, _non_hardware(spec.protocol, error), spec.model)
+            return bytes(data), error
+
+        return self._retry(once)
+
+    def write(self, servo_id: int, item: str, value: int) -> None:
+        """Write one item (waits for the status packet; retried: writes are idempotent)."""
+        spec = self._spec(servo_id)
+        it = spec.model.item(item)
+        data = int(value).to_bytes(it.size, "little")
+        ph, op = self._ph[spec.protocol], f"write {item}={value}"
+
+        def once():
+            with self._lock:
+                result, error = self._sdk(op, ph.writeTxRx, spec.id, it.address, it.size, list(data))
+            self._raise_for(spec.id, op, spec.protocol, result, error, spec.model)
+
+        self._retry(once)
+
+    # ---- discovery -----------------------------------------------------------------
+    def scan(self, ids: Iterable[int] = range(0, 253), protocols: Sequence[float] = (2.0, 1.0)) -> list[Found]:
+        """Every servo that answers a ping on each protocol, sorted by ID (no retries)."""
+        found = []
+        for servo_id in ids:
+            for protocol in protocols:
+                with self._lock:
+                    number, result, error = self._sdk("ping", self._ph[protocol].ping, servo_id)
+                if result == COMM_SUCCESS:
+                    found.append(Found(servo_id, protocol, number))
+        return sorted(found, key=lambda f: (f.id, f.protocol))
+
+    def verify(self) -> None:
+        """Every servo of the robot answers with the model the file says; else RobotMismatch
+        listing every missing and mismatched ID (a servo answering on the other protocol is
+        reported as mismatched, with what it is)."""
+        missing, mismatched = [], []
+        for spec in self.specs:
+            try:
+                number = self.ping(spec.id)
+            except ServoTimeout:
+                other = [p for p in (1.0, 2.0) if p != spec.protocol]
+                try:
+                    number = self.ping(spec.id, other[0], retries=0)
+                    mismatched.append((spec.id, spec.model.name, f"{model_name(number)} (Protocol {other[0]:.1f})"))
+                except ServoTimeout:
+                    missing.append(spec.id)
+                continue
+            except CorruptReply:
+                missing.append(spec.id)
+                continue
+            if number != spec.model.model_number:
+                mismatched.append((spec.id, spec.model.name, model_name(number)))
+        if missing or mismatched:
+            raise RobotMismatch(missing, mismatched, self.robot_name)
+
+    # ---- streaming set-up -------------------------------------------------------------
+    def configure(self, moving_speed: int = 0) -> None:
+        """Prepare every servo for streaming: torque off, Status Return Level 2, Return Delay
+        Time 0, joint mode, angle limits from the robot file, Moving Speed (0 = maximum)."""
+        for spec in self.specs:
+            model = spec.model
+            self.write(spec.id, "torque_enable", 0)  # XL-320 EEPROM is writable only without torque
+            if self.read(spec.id, "status_return_level") != 2:
+                self.write(spec.id, "status_return_level", 2)
+            self.write(spec.id, "return_delay_time", 0)
+            for item, value in model.joint_mode.items():
+                if self.read(spec.id, item) != value:
+                    self.write(spec.id, item, value)
+            lo, hi = spec.limits_ticks or (0, model.max_tick)
+            self.write(spec.id, "cw_angle_limit", lo)
+            self.write(spec.id, "ccw_angle_limit", hi)
+            self.write(spec.id, "moving_speed", moving_speed)
+
+    def torque(self, on: bool, ids: Iterable[int] | None = None, *, verify: bool = True) -> None:
+        """Torque on/off: one sync write per protocol; ``verify`` reads Torque Enable back."""
+        specs = self._select(ids)
+        for protocol, group in _by_protocol(specs).items():
+            it = group[0].model.item("torque_enable")
+            writer = GroupSyncWrite(None, self._ph[protocol], it.address, it.size)
+            for spec in group:
+                writer.addParam(spec.id, [int(on)])
+            self._sync_write(writer, protocol, "torque on" if on else "torque off")
+        if verify:
+            values = self._read_items(specs, "torque_enable", "torque check")
+            wrong = [i for i, v in values.items() if bool(v) != bool(on)]
+            if wrong:
+                raise ServoError(wrong[0], "torque on" if on else "torque off",
+                                 f"Torque Enable reads {int(not on)} after writing {int(on)} (servos {wrong})")
+
+    def _sync_write(self, writer: GroupSyncWrite, protocol: float, op: str) -> None:
+        with self._lock:
+            writer.port = self._port
+            result = self._sdk(op, lambda _port: writer.txPacket())
+        if result != COMM_SUCCESS:
+            raise BusError(f"{self.port_name}: {op}: sync write failed: {self._ph[protocol].getTxRxResult(result)}")
+
+    def write_goal_ticks(self, ticks: Mapping[int, int]) -> None:
+        """Goal positions of many servos: one sync write per protocol (no replies)."""
+        specs = [self._spec(i) for i in ticks]
+        for protocol, group in _by_protocol(specs).items():
+            it = group[0].model.item("goal_position")
+            writer = GroupSyncWrite(None, self._ph[protocol], it.address, it.size)
+            for spec in group:
+                writer.addParam(spec.id, list(int(ticks[spec.id]).to_bytes(it.size, "little")))
+            self._sync_write(writer, protocol, "goal positions")
+
+    def prepare_goal_writer(self, ids: Sequence[int]) -> "GoalWriter":
+        """A fast callable for repeated sync writes of goal ticks to a fixed ID order."""
+        return GoalWriter(self, [self._spec(i) for i in ids])
+
+    # ---- reads of many servos ---------------------------------------------------------
+    def _select(self, ids: Iterable[int] | None) -> list[ServoSpec]:
+        return list(self.specs) if ids is None else [self._spec(i) for i in ids]
+
+    def _read_blocks(self, specs: Sequence[ServoSpec], names: Sequence[str], op: str,
+                     check_hardware: bool) -> dict[int, tuple[bytes, int]]:
+        """For each servo, the block covering ``names`` and the status error byte: Protocol 2.0
+        servos by sync read (failures retried one by one), Protocol 1.0 servos one by one."""
+        out: dict[int, tuple[bytes, int]] = {}
+        for protocol, group in _by_protocol(specs).items():
+            if protocol == 2.0:
+                for (address, length), sub in _by_block(group, names).items():
+                    out.update(self._sync_read(sub, address, length, op, check_hardware))
+        for spec in specs:
+            if spec.id not in out:
+                address, length = spec.model.block(*names)
+                out[spec.id] = self._read_block(spec, address, length, op, check_hardware=check_hardware)
+        return out
+
+    def _sync_read(self, specs: Sequence[ServoSpec], address: int, length: int, op: str,
+                   check_hardware: bool) -> dict[int, tuple[bytes, int]]:
+        """One Protocol 2.0 SYNC_READ; the replies are read with the status byte kept (the
+        SDK's GroupSyncRead.rxPacket drops it). Servos that failed are left out."""
+        ph = self._ph[2.0]
+        reader = GroupSyncRead(None, ph, address, length)
+        for spec in specs:
+            reader.addParam(spec.id)
+        got = {}
+        with self._lock:
+            reader.port = self._port
+            result = self._sdk(op, lambda _port: reader.txPacket())
+            if result != COMM_SUCCESS:
+                return got
+            for spec in specs:
+                data, result, error = self._sdk(op, ph.readRx, spec.id, length)
+                if result == COMM_SUCCESS and len(data) == length:
+                    got[spec.id] = (bytes(data), error)
+        if check_hardware:
+            for servo_id, (_, error) in got.items():
+                self._raise_for(servo_id, op, 2.0, COMM_SUCCESS, error, self.by_id[servo_id].model)
+        return got
+
+    def _read_items(self, specs: Sequence[ServoSpec], name: str, op: str) -> dict[int, int]:
+        blocks = self._read_blocks(specs, (name,), op, True)
+        return {i: int.from_bytes(data, "little") for i, (data, _) in blocks.items()}
+
+    def read_positions(self, ids: Iterable[int] | None = None) -> dict[int, int]:
+        """Present Position (ticks) of each servo; hardware faults raise ServoHardwareError."""
+        return self._read_items(self._select(ids), "present_position", "read present_position")
+
+    def read_health(self, ids: Iterable[int] | None = None) -> dict[int, Health]:
+        """Voltage, temperature and hardware faults of each servo (faults reported, not raised)."""
+        specs = self._select(ids)
+        names = {s.id: _health_items(s.model) for s in specs}
+        blocks = {}
+        for items, group in _group(specs, lambda s: names[s.id]).items():
+            blocks.update(self._read_blocks(group, items, "read health", False))
+        health = {}
+        for spec in specs:
+            data, error = blocks[spec.id]
+            model = spec.model
+            start = model.block(*names[spec.id])[0]
+            get = lambda item: data[model.item(item).address - start]  # noqa: E731 - 1-byte items
+            faults = [n for n in wire.decode_error(spec.protocol, error) if n in wire.HARDWARE_ERRORS1]
+            if model.has("hardware_error_status"):
+                faults += wire.decode_fault_bits(model.fault_bits, get("hardware_error_status"))
+            health[spec.id] = Health(spec.id, model.name, spec.protocol, get("present_voltage") / 10.0,
+                                     get("present_temperature"), tuple(dict.fromkeys(faults)))
+        return health
+
+
+class GoalWriter:
+    """``writer(ticks) -> bool``: goal ticks (in the order of ``ids``) clipped to each servo's
+    angle limits, sent as one SYNC_WRITE per protocol through the SDK packet handler (the call
+    GroupSyncWrite.txPacket makes, without rebuilding its dict each time). False when the SDK
+    reports a transmit failure; AdapterUnplugged when the port is gone."""
+
+    def __init__(self, bus: Bus, specs: Sequence[ServoSpec]) -> None:
+        self.bus = bus
+        self.ids = [s.id for s in specs]
+        self.groups = []
+        for protocol, group in _by_protocol(specs).items():
+            item = group[0].model.item("goal_position")
+            index = np.array([specs.index(s) for s in group])
+            lo = np.array([(s.limits_ticks or (0, s.model.max_tick))[0] for s in group])
+            hi = np.array([(s.limits_ticks or (0, s.model.max_tick))[1] for s in group])
+            frame = np.zeros((len(group), 1 + item.size), dtype=np.uint8)
+            frame[:, 0] = [s.id for s in group]
+            self.groups.append((bus._ph[protocol], item.address, item.size, index, lo, hi, frame))
+
+    def __call__(self, ticks) -> bool:
+        ticks = np.asarray(ticks, dtype=np.int64)
+        bus, ok = self.bus, True
+        for ph, address, size, index, lo, hi, frame in self.groups:
+            values = np.clip(ticks[index], lo, hi)
+            for k in range(size):
+                frame[:, 1 + k] = (values >> (8 * k)) & 0xFF
+            param = frame.ravel().tolist()
+            with bus._lock:
+                result = bus._sdk("goal positions", ph.syncWriteTxOnly, address, size, param, len(param))
+            ok = ok and result == COMM_SUCCESS
+        return ok
+
+
+def _non_hardware(protocol: float, error: int) -> int:
+    """The status error byte without its hardware-fault bits (reported by health instead)."""
+    if protocol == 1.0:
+        return error & ~sum(bit for bit, name in wire.ERROR_BITS1.items() if name in wire.HARDWARE_ERRORS1)
+    return error & 0x7F
+
+
+def _health_items(model: ServoModel) -> tuple[str, ...]:
+    base = ("present_voltage", "present_temperature")
+    return base + (("hardware_error_status",) if model.has("hardware_error_status") else ())
+
+
+def _group(specs: Sequence[ServoSpec], key) -> dict:
+    groups: dict = {}
+    for spec in specs:
+        groups.setdefault(key(spec), []).append(spec)
+    return groups
+
+
+def _by_protocol(specs: Sequence[ServoSpec]) -> dict[float, list[ServoSpec]]:
+    return _group(specs, lambda s: s.protocol)
+
+
+def _by_block(specs: Sequence[ServoSpec], names: Sequence[str]) -> dict[tuple[int, int], list[ServoSpec]]:
+    return _group(specs, lambda s: s.model.block(*names))

@@ -1,0 +1,123 @@
+"""A daisy chain of simulated servos: routes each decoded instruction packet to the servos it
+addresses (by protocol and ID) and applies the broadcast rules of both protocols.
+
+Unicast: the addressed servo executes and answers (Status Return Level permitting).
+Broadcast (ID 0xFE): PING is answered by every servo of that protocol in ID order; SYNC_WRITE
+lands in each listed servo; SYNC_READ (2.0) is answered by the listed servos in list order;
+WRITE / REG_WRITE / ACTION / RESET / REBOOT are obeyed silently; BULK_READ / BULK_WRITE are
+answered with an instruction error by each listed servo whose model lacks them.
+"""
+
+from __future__ import annotations
+
+from typing import Iterable
+
+from driver import protocol as wire
+from driver.models import BULK_READ, BULK_WRITE, PING, READ, SYNC_READ, SYNC_WRITE
+from driver.virtual.servo import SimServo
+
+Reply = tuple[SimServo, bytes]
+
+
+class ServoChain:
+    def __init__(self, servos: Iterable[SimServo]) -> None:
+        self.servos: list[SimServo] = list(servos)
+        keys = [(s.protocol, s.id) for s in self.servos]
+        if len(set(keys)) != len(keys):
+            dup = sorted({k for k in keys if keys.count(k) > 1})
+            raise ValueError(f"duplicate servo IDs on one protocol: {dup}")
+        for s in self.servos:
+            s.on_id_change = self._rekey
+        self._rekey()
+
+    def _rekey(self, *_args) -> None:
+        self.by_key = {(s.protocol, s.id): s for s in self.servos}
+        self.by_protocol = {p: sorted((s for s in self.servos if s.protocol == p), key=lambda s: s.id)
+                            for p in (1.0, 2.0)}
+
+    def handle(self, packet: wire.Packet | wire.BadPacket, now: float) -> list[Reply]:
+        """Execute one instruction packet; the status packets the servos send, in bus order."""
+        if isinstance(packet, wire.BadPacket):
+            servo = self.by_key.get((packet.protocol, packet.id))
+            status = servo.bad_packet_reply() if servo else None
+            return [(servo, status)] if status else []
+        if packet.id != wire.BROADCAST_ID:
+            servo = self.by_key.get((packet.protocol, packet.id))
+            if servo is None:
+                return []
+            status = servo.execute(packet.code, packet.params, now)
+            return [(servo, status)] if status else []
+        return self._broadcast(packet, now)
+
+    def _broadcast(self, packet: wire.Packet, now: float) -> list[Reply]:
+        inst, params, protocol = packet.code, packet.params, packet.protocol
+        by_key = self.by_key
+        if inst == SYNC_WRITE:
+            for servo, data in _sync_write_entries(protocol, params):
+                s = by_key.get((protocol, servo))
+                if s is not None and SYNC_WRITE in s.model.instructions:
+                    s.apply_write(data[0], data[1], now)
+            return []
+        if inst == SYNC_READ and protocol == 2.0:
+            if len(params) < 4:
+                return []
+            address, length = params[0] | params[1] << 8, params[2] | params[3] << 8
+            replies = []
+            for servo_id in params[4:]:
+                s = by_key.get((protocol, servo_id))
+                if s is None:
+                    continue
+                if SYNC_READ not in s.model.instructions:
+                    status = s.reply(READ, "instruction")
+                else:
+                    error, data = s.read_block(address, length, now)
+                    status = s.reply(READ, error, data)
+                if status:
+                    replies.append((s, status))
+            return replies
+        if inst in (BULK_READ, BULK_WRITE) or (inst == SYNC_READ and protocol == 1.0):
+            replies = []
+            for servo_id in _listed_ids(protocol, inst, params):
+                s = by_key.get((protocol, servo_id))
+                status = s.reply(READ, "instruction") if s is not None and inst not in s.model.instructions else None
+                if status:
+                    replies.append((s, status))
+            return replies
+        replies = []
+        for s in list(self.by_protocol[protocol]):
+            status = s.execute(inst, params, now, broadcast=True)
+            if inst == PING and status:
+                replies.append((s, status))
+        return replies
+
+
+def _sync_write_entries(protocol: float, params: bytes):
+    """(id, (address, data)) per servo of a SYNC_WRITE's parameters; malformed -> nothing."""
+    if protocol == 1.0:
+        if len(params) < 2:
+            return
+        address, length, body = params[0], params[1], params[2:]
+    else:
+        if len(params) < 4:
+            return
+        address, length, body = params[0] | params[1] << 8, params[2] | params[3] << 8, params[4:]
+    step = length + 1
+    if length == 0 or len(body) % step:
+        return
+    for k in range(0, len(body), step):
+        yield body[k], (address, body[k + 1:k + step])
+
+
+def _listed_ids(protocol: float, inst: int, params: bytes) -> list[int]:
+    """Servo IDs a BULK_READ / BULK_WRITE / SYNC_READ addresses."""
+    if inst == SYNC_READ:
+        return list(params[(2 if protocol == 1.0 else 4):])
+    if protocol == 1.0:  # BULK_READ: 0x00, then (length, id, address) per servo
+        return list(params[2::3])
+    if inst == BULK_READ:  # (id, address L H, length L H) per servo
+        return list(params[0::5])
+    ids, k = [], 0  # BULK_WRITE: (id, address L H, length L H, data...) per servo
+    while k + 5 <= len(params):
+        ids.append(params[k])
+        k += 5 + (params[k + 3] | params[k + 4] << 8)
+    return ids

@@ -1,0 +1,223 @@
+"""The virtual bus: a chain of simulated servos behind a pseudo-terminal.
+
+The unmodified dynamixel-sdk opens :attr:`VirtualBus.port` exactly as it opens /dev/ttyUSB0.
+One thread serves the pty master: it sleeps in ``select`` (no polling), decodes the bytes the
+host sends with :class:`driver.protocol.Framer`, lets :class:`ServoChain` execute them and
+writes the status packets back, after each servo's Return Delay Time and through the fault
+filter (silent servos, dropped / corrupted replies). Motion is computed lazily from the clock.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import select
+import threading
+import time
+import tty
+from typing import Iterable, Sequence
+
+from driver import protocol as wire
+from driver.errors import BusError
+from driver.models import ServoModel
+from driver.virtual.chain import ServoChain
+from driver.virtual.faults import Faults
+from driver.virtual.servo import SimServo
+
+IDLE_RESYNC_S = 0.05  # an incomplete packet older than this is given up (a servo's RX timeout)
+
+
+class VirtualBus:
+    """Simulated servos on a pty. Use as a context manager (start/stop)::
+
+        with VirtualBus.from_robot(load_robot("quadruped"), faults=Faults(silent_ids={3})) as vb:
+            Bus(vb.port, robot).open() ...
+            vb.servo(3).read("torque_enable")
+    """
+
+    def __init__(self, servos: Iterable[SimServo | tuple[int, ServoModel | str]], faults: Faults | None = None,
+                 *, baud_rate: int = 1_000_000, name: str = "virtual") -> None:
+        sims = [s if isinstance(s, SimServo) else SimServo(s[0], s[1]) for s in servos]
+        self.chain = ServoChain(sims)
+        self.faults = faults or Faults()
+        self.baud_rate = baud_rate
+        self.name = name
+        self._rng = random.Random(self.faults.seed)
+        self._lock = threading.RLock()
+        self._thread: threading.Thread | None = None
+        self._master = self._slave = self._wake_r = self._wake_w = -1
+        self.port: str = ""
+        self.started_at: float | None = None
+        self.unplugged = threading.Event()
+        self.stats = {"packets": 0, "bad_packets": 0, "replies": 0, "silenced": 0, "dropped": 0,
+                      "corrupted": 0, "bytes_in": 0, "bytes_out": 0}
+
+    @classmethod
+    def from_robot(cls, robot, faults: Faults | None = None) -> "VirtualBus":
+        """Servos with the IDs and models of a robot description (``robots.load_robot``)."""
+        servos = [(j.id, j.servo) for j in robot.joints]
+        return cls(servos, faults, baud_rate=robot.bus.baud_rate, name=robot.name)
+
+    @classmethod
+    def from_list(cls, servos: Sequence[tuple[int, str]], faults: Faults | None = None) -> "VirtualBus":
+        """Servos from (id, model name) pairs, e.g. ``[(1, 'XL-320'), (9, 'AX-12A')]``."""
+        return cls(servos, faults)
+
+    # ---- lifecycle ------------------------------------------------------------------
+    def start(self) -> "VirtualBus":
+        if self._thread is not None:
+            return self
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._master)  # a fresh pty echoes and translates; the bus is raw bytes
+        tty.setraw(self._slave)
+        self.port = os.ttyname(self._slave)
+        self._wake_r, self._wake_w = os.pipe()
+        self.started_at = time.monotonic()
+        for servo_id, kind, after in self.faults.hardware_errors:
+            self.servo(servo_id).schedule_fault(kind, self.started_at + after)
+        self._thread = threading.Thread(target=self._serve, name=f"virtual-bus {self.port}", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        if self._thread is None:
+            return
+        os.write(self._wake_w, b"q")
+        self._thread.join(timeout=5)
+        self._thread = None
+        for fd in (self._master, self._slave, self._wake_r, self._wake_w):
+            if fd >= 0:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        self._master = self._slave = self._wake_r = self._wake_w = -1
+
+    def __enter__(self) -> "VirtualBus":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def wait(self) -> None:
+        """Serve until :meth:`stop` from another thread (the CLI's signal handler)."""
+        if self._thread is not None:
+            self._thread.join()
+
+    # ---- backdoor -------------------------------------------------------------------
+    @property
+    def servos(self) -> tuple[SimServo, ...]:
+        return tuple(self.chain.servos)
+
+    def servo(self, servo_id: int, protocol: float | None = None) -> SimServo:
+        """The simulated servo with this ID (``protocol`` when both protocols use the ID)."""
+        found = [s for s in self.chain.servos if s.id == servo_id and protocol in (None, s.protocol)]
+        if len(found) != 1:
+            what = "no" if not found else "more than one"
+            raise BusError(f"virtual bus has {what} servo with ID {servo_id}")
+        return found[0]
+
+    def inject_hardware_error(self, servo_id: int, kind: str) -> None:
+        """Raise a hardware fault ('overload', 'overheating', 'input_voltage') on a servo now."""
+        with self._lock:
+            self.servo(servo_id).inject_fault(kind)
+
+    def unplug(self) -> None:
+        """Pull the adapter: close the pty master; the SDK's next read/write fails with EIO."""
+        if self._thread is None:
+            self._close_master()
+            return
+        os.write(self._wake_w, b"u")
+        self.unplugged.wait(timeout=5)
+
+    def _close_master(self) -> None:
+        for attr in ("_master", "_slave"):
+            fd = getattr(self, attr)
+            if fd >= 0:
+                os.close(fd)
+                setattr(self, attr, -1)
+        self.unplugged.set()
+
+    # ---- the serving thread ---------------------------------------------------------
+    def _serve(self) -> None:
+        framer = wire.Framer()
+        master, wake = self._master, self._wake_r
+        unplug_at = None if self.faults.unplug_after_s is None else self.started_at + self.faults.unplug_after_s
+        handle, stats, lock = self.chain.handle, self.stats, self._lock
+        while True:
+            timeout = None
+            if unplug_at is not None:
+                timeout = max(0.0, unplug_at - time.monotonic())
+            if framer.pending():
+                timeout = IDLE_RESYNC_S if timeout is None else min(timeout, IDLE_RESYNC_S)
+            ready, _, _ = select.select([master, wake], [], [], timeout)
+            if wake in ready:
+                command = os.read(wake, 64)
+                if b"u" in command:
+                    self._close_master()
+                    unplug_at = None
+                if b"q" in command or self._master < 0:
+                    if b"q" in command:
+                        return
+                    self._idle_until_quit()
+                    return
+                if master not in ready:
+                    continue
+            if not ready:
+                if unplug_at is not None and time.monotonic() >= unplug_at:
+                    self._close_master()
+                    self._idle_until_quit()
+                    return
+                framer.drop_pending()
+                packets = list(framer.feed(b""))
+            else:
+                try:
+                    data = os.read(master, 4096)
+                except OSError:
+                    continue
+                stats["bytes_in"] += len(data)
+                packets = list(framer.feed(data))
+            if not packets:
+                continue
+            now = time.monotonic()
+            with lock:
+                replies = []
+                for packet in packets:
+                    stats["packets"] += 1
+                    if isinstance(packet, wire.BadPacket):
+                        stats["bad_packets"] += 1
+                    replies += handle(packet, now)
+            for servo, status in replies:
+                self._send(servo, status)
+
+    def _send(self, servo: SimServo, status: bytes) -> None:
+        faults, stats = self.faults, self.stats
+        if servo.id in faults.silent_ids:
+            stats["silenced"] += 1
+            return
+        if faults.drop_rate and self._rng.random() < faults.drop_rate:
+            stats["dropped"] += 1
+            return
+        if faults.corrupt_rate and self._rng.random() < faults.corrupt_rate:
+            stats["corrupted"] += 1
+            status = _corrupt(status, self._rng)
+        delay = servo.return_delay_s
+        if delay:
+            time.sleep(delay)
+        try:
+            os.write(self._master, status)
+        except OSError:
+            return
+        stats["replies"] += 1
+        stats["bytes_out"] += len(status)
+
+    def _idle_until_quit(self) -> None:
+        while b"q" not in os.read(self._wake_r, 64):
+            pass
+
+
+def _corrupt(status: bytes, rng: random.Random) -> bytes:
+    """Flip one bit of a status packet after its ID/length/error fields (checksum/CRC then fails)."""
+    first = 5 if status[2] != 0xFD else 9  # Protocol 1.0: params from 5; 2.0: params from 9
+    k = rng.randrange(first, len(status))
+    return status[:k] + bytes((status[k] ^ 0x01,)) + status[k + 1:]

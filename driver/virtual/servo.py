@@ -1,0 +1,376 @@
+"""One simulated servo: a control-table memory image with the model's defaults, lazy motion
+(present position = goal approached at the moving speed since the last write, computed from
+the clock on read) and hardware faults that latch and shut torque off as the firmware does.
+
+Instruction semantics (both protocols) live in :meth:`SimServo.execute`; broadcast and
+multi-servo instructions are dispatched by :class:`driver.virtual.chain.ServoChain`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from typing import Callable
+
+from driver import protocol as wire
+from driver.models import (ACTION, PING, READ, REBOOT, REG_WRITE, RESET, WRITE, Item, ServoModel,
+                           get_model)
+from driver.virtual.faults import fault_kind
+
+# Internal error names -> status error byte per protocol.
+_ERR1 = {"instruction": 0x40, "range": 0x08, "access": 0x08, "length": 0x08, "checksum": 0x10,
+         "angle_limit": 0x02, "result_fail": 0x40}
+_ERR2 = {"instruction": wire.ERR_INSTRUCTION, "range": wire.ERR_DATA_RANGE, "access": wire.ERR_ACCESS,
+         "length": wire.ERR_DATA_LENGTH, "checksum": wire.ERR_CRC, "angle_limit": 0,
+         "result_fail": wire.ERR_RESULT_FAIL}
+_MOTION_ITEMS = frozenset({"goal_position", "moving_speed", "torque_enable", "cw_angle_limit", "ccw_angle_limit"})
+_LIVE_ITEMS = ("present_position", "present_speed", "moving")
+
+
+def _owners(model: ServoModel) -> tuple[tuple[str, Item] | None, ...]:
+    """address -> (name, item) owning it, None for a reserved address."""
+    owners: list = [None] * model.table_size
+    for name, item in model.items.items():
+        for a in range(item.address, item.address + item.size):
+            owners[a] = (name, item)
+    return tuple(owners)
+
+
+_PLANS: dict[int, tuple[ServoModel, dict]] = {}  # id(model) -> (model, {(address, length): plan})
+
+
+def _plan(model: ServoModel, address: int, length: int):
+    """The items a write of ``length`` bytes at ``address`` touches, or an error name (cached)."""
+    entry = _PLANS.get(id(model))
+    if entry is None or entry[0] is not model:
+        entry = _PLANS[id(model)] = (model, {})
+    plans = entry[1]
+    key = (address, length)
+    if key not in plans:
+        plans[key] = _make_plan(model, address, length)
+    return plans[key]
+
+
+def _make_plan(model: ServoModel, address: int, length: int):
+    if length <= 0 or address + length > model.table_size:
+        return "access"
+    owners = _owners(model)
+    seen: dict[str, Item] = {}
+    for a in range(address, address + length):
+        if owners[a] is not None:
+            seen.setdefault(*owners[a])
+    if any(not item.writable for item in seen.values()):
+        return "access"
+    gaps = tuple(a for a in range(address, address + length) if owners[a] is None)
+    eeprom = any(item.address < model.eeprom_end for item in seen.values())
+    return tuple(seen.items()), gaps, eeprom, bool(_MOTION_ITEMS.intersection(seen))
+
+
+class SimServo:
+    """A servo's memory image and physics. ``read``/``write`` by item name are the test backdoor
+    (no protocol checks); the wire goes through :meth:`execute`."""
+
+    def __init__(self, servo_id: int, model: ServoModel | str, *, position: int | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.model = get_model(model) if isinstance(model, str) else model
+        self.clock = clock
+        self.protocol = self.model.protocol
+        self.mem = bytearray(self.model.table_size)
+        self._addr = {name: (item.address, item.size) for name, item in self.model.items.items()}
+        self._err = _ERR1 if self.protocol == 1.0 else _ERR2
+        self._status = wire.status1 if self.protocol == 1.0 else wire.status2
+        self._due: list[tuple[float, str]] = []  # scheduled faults (time, kind), sorted
+        self.faults: set[str] = set()  # active physical conditions
+        self._shutdown = False  # torque held off by a fault until reboot
+        self._pending: list[tuple[int, bytes]] = []  # REG_WRITE
+        self.goal_log: deque[tuple[float, int]] = deque(maxlen=100_000)  # (time, goal) per goal write
+        self.on_id_change: Callable[[SimServo, int], None] | None = None
+        self._reset_memory(keep=())
+        self._set("id", servo_id)
+        now = clock()
+        start = self.model.center_tick if position is None else position
+        self._p0, self._t0 = float(start), now
+        self._set("present_position", start)
+        self._set("goal_position", start)
+        self._load_motion()
+
+    # ---- memory -----------------------------------------------------------------------
+    def _get(self, name: str) -> int:
+        a, s = self._addr[name]
+        return self.mem[a] if s == 1 else int.from_bytes(self.mem[a:a + s], "little")
+
+    def _set(self, name: str, value: int) -> None:
+        a, s = self._addr[name]
+        self.mem[a:a + s] = int(value).to_bytes(s, "little")
+
+    def _reset_memory(self, keep: tuple[str, ...], ram_only: bool = False) -> None:
+        kept = {name: self._get(name) for name in keep}
+        for address, (size, value) in self.model.defaults.items():
+            if not ram_only or address >= self.model.eeprom_end:
+                self.mem[address:address + size] = value.to_bytes(size, "little")
+        self._set("present_voltage", round(self.model.nominal_voltage * 10))
+        self._set("present_temperature", 30)
+        for name, value in kept.items():
+            self._set(name, value)
+
+    @property
+    def id(self) -> int:
+        return self.mem[self._addr["id"][0]]
+
+    def read(self, name: str) -> int:
+        """Current value of a control-table item (live registers computed now)."""
+        self.refresh(self.clock())
+        return self._get(name)
+
+    def write(self, name: str, value: int) -> None:
+        """Backdoor write of one item, with the side effects (motion, id) but no checks."""
+        a, s = self._addr[name]
+        self.apply_write(a, int(value).to_bytes(s, "little"), self.clock(), check=False)
+
+    def peek(self, address: int, length: int) -> bytes:
+        self.refresh(self.clock())
+        return bytes(self.mem[address:address + length])
+
+    def poke(self, address: int, data: bytes) -> None:
+        """Raw bytes into memory, no side effects (e.g. to make a reply contain FF FF FD)."""
+        self.mem[address:address + len(data)] = data
+
+    @property
+    def goal_position(self) -> int:
+        return self._get("goal_position")
+
+    @property
+    def present_position(self) -> int:
+        return self.read("present_position")
+
+    @property
+    def torque_enabled(self) -> bool:
+        return bool(self._get("torque_enable"))
+
+    @property
+    def status_return_level(self) -> int:
+        return self._get("status_return_level")
+
+    @property
+    def return_delay_s(self) -> float:
+        return self.mem[self._addr["return_delay_time"][0]] * 2e-6
+
+    # ---- motion -----------------------------------------------------------------------
+    def _load_motion(self) -> None:
+        """Motion parameters from memory (after a write of a motion item, position rebased)."""
+        goal = self._get("goal_position")
+        lo, hi = self._get("cw_angle_limit"), self._get("ccw_angle_limit")
+        self._target = float(min(max(goal, lo), hi) if (lo or hi) and lo <= hi else goal)
+        self._vel = self.model.speed_ticks_per_s(self._get("moving_speed"))
+        self._torque = bool(self._get("torque_enable"))
+
+    def _position(self, t: float) -> float:
+        if not self._torque:
+            return self._p0
+        d = self._target - self._p0
+        step = self._vel * (t - self._t0)
+        if abs(d) <= step:
+            return self._target
+        return self._p0 + step if d > 0 else self._p0 - step
+
+    def refresh(self, now: float) -> None:
+        """Bring due faults and the live registers (position, speed, moving) up to ``now``."""
+        if self._due and now >= self._due[0][0]:
+            while self._due and now >= self._due[0][0]:
+                self._raise(self._due.pop(0)[1], now)
+        pos = self._position(now)
+        self._set("present_position", round(pos))
+        moving = self._torque and pos != self._target
+        units = round(self._vel * self.model.deg_per_tick / 6.0 / self.model.rpm_per_speed_unit) if moving else 0
+        self._set("present_speed", min(units, 1023) | (0x400 if moving and self._target < pos else 0))
+        self._set("moving", int(moving))
+
+    # ---- faults -----------------------------------------------------------------------
+    def schedule_fault(self, kind: str, at: float) -> None:
+        self._due.append((at, fault_kind(kind)))
+        self._due.sort()
+
+    def inject_fault(self, kind: str) -> None:
+        """Raise a hardware fault now: the physical condition, then the firmware's reaction."""
+        self._raise(fault_kind(kind), self.clock())
+
+    def _raise(self, kind: str, now: float) -> None:
+        if kind == "overheating":
+            self._set("present_temperature", self._get("temperature_limit") + 5)
+        elif kind == "input_voltage":
+            self._set("present_voltage", max(self._get("min_voltage_limit") - 5, 0))
+        elif kind == "overload":
+            self._set("present_load", 1023)
+        self.faults.add(kind)
+        bit = 1 << self.model.fault_bits[kind]
+        if self.model.has("hardware_error_status"):
+            self._set("hardware_error_status", self._get("hardware_error_status") | bit)
+        if self._get("shutdown") & bit:
+            self._p0, self._t0 = self._position(now), now
+            self._set("torque_enable", 0)
+            self._shutdown = True
+            self._load_motion()
+
+    def clear_faults(self) -> None:
+        """Back to healthy (what a power cycle does)."""
+        self.faults.clear()
+        self._due.clear()
+        self._shutdown = False
+        self._set("present_voltage", round(self.model.nominal_voltage * 10))
+        self._set("present_temperature", 30)
+        self._set("present_load", 0)
+        if self.model.has("hardware_error_status"):
+            self._set("hardware_error_status", 0)
+
+    def state_error(self) -> int:
+        """Status error bits the servo's state adds to every reply."""
+        if self.protocol == 1.0:
+            err = 0
+            volts = self._get("present_voltage")
+            if not self._get("min_voltage_limit") <= volts <= self._get("max_voltage_limit"):
+                err |= 0x01
+            if self._get("present_temperature") > self._get("temperature_limit"):
+                err |= 0x04
+            if "overload" in self.faults:
+                err |= 0x20
+            return err
+        return wire.ALERT2 if self._get("hardware_error_status") else 0
+
+    # ---- the wire ---------------------------------------------------------------------
+    def apply_write(self, address: int, data: bytes, now: float, check: bool = True) -> str | None:
+        """Write bytes at an address as the firmware does; returns an error name or None."""
+        plan = _plan(self.model, address, len(data))
+        if isinstance(plan, str):
+            return plan
+        items, gaps, eeprom, motion = plan
+        error = None
+        if check:
+            if eeprom and self.model.eeprom_needs_torque_off and self._get("torque_enable"):
+                return "access"
+            for name, item in items:
+                a = item.address
+                raw = bytearray(self.mem[a:a + item.size])
+                for k in range(item.size):
+                    if address <= a + k < address + len(data):
+                        raw[k] = data[a + k - address]
+                value = int.from_bytes(raw, "little")
+                if not item.lo <= value <= item.max_value:
+                    return "range"
+                if name == "goal_position" and self.protocol == 1.0:
+                    lo, hi = self._get("cw_angle_limit"), self._get("ccw_angle_limit")
+                    if (lo or hi) and not lo <= value <= hi:
+                        error = "angle_limit"
+        old_id = self.id
+        if motion:
+            self._p0, self._t0 = self._position(now), now
+        self.mem[address:address + len(data)] = data
+        for a in gaps:
+            self.mem[a] = 0
+        if motion:
+            if self._shutdown:
+                self._set("torque_enable", 0)
+            self._load_motion()
+            a = self._addr["goal_position"][0]
+            if address <= a < address + len(data):
+                self.goal_log.append((now, self._get("goal_position")))
+        if self.id != old_id and self.on_id_change:
+            self.on_id_change(self, old_id)
+        return error
+
+    def read_block(self, address: int, length: int, now: float) -> tuple[str | None, bytes]:
+        if length <= 0 or address + length > self.model.table_size:
+            if self.protocol == 1.0 and address + length <= 255:
+                self.refresh(now)
+                return None, bytes(self.mem[address:address + length]).ljust(length, b"\0")
+            return "access", b""
+        self.refresh(now)
+        return None, bytes(self.mem[address:address + length])
+
+    def reply(self, instruction: int, error: str | None = None, params: bytes = b"") -> bytes | None:
+        """A status packet for an instruction, or None where the Status Return Level says so."""
+        if instruction != PING:
+            level = self.mem[self._addr["status_return_level"][0]]
+            if level == 0 or (level == 1 and instruction != READ):
+                return None
+        code = self._err[error] if error else 0
+        return self._status(self.id, code | self.state_error(), params)
+
+    def ping_params(self) -> bytes:
+        if self.protocol == 1.0:
+            return b""
+        return bytes(self.mem[0:3])  # model number L, H, firmware
+
+    def _split(self, params: bytes, head: int) -> tuple[int, bytes] | None:
+        """Address (1 or 2 bytes by protocol) and the rest."""
+        n = 1 if self.protocol == 1.0 else 2
+        if len(params) < n + head:
+            return None
+        return int.from_bytes(params[:n], "little"), params[n:]
+
+    def execute(self, instruction: int, params: bytes, now: float, *, broadcast: bool = False) -> bytes | None:
+        """Carry out one instruction addressed to this servo; its status packet or None."""
+        if self._due:
+            self.refresh(now)
+        if instruction not in self.model.instructions:
+            return self.reply(instruction, "instruction")
+        if instruction == PING:
+            return self.reply(PING, None, self.ping_params())
+        if instruction == READ:
+            split = self._split(params, 1)
+            if split is None or len(split[1]) != (1 if self.protocol == 1.0 else 2):
+                return self.reply(READ, "length" if self.protocol == 2.0 else "instruction")
+            address, rest = split
+            error, data = self.read_block(address, int.from_bytes(rest, "little"), now)
+            return self.reply(READ, error, data)
+        if instruction in (WRITE, REG_WRITE):
+            split = self._split(params, 1)
+            if split is None:
+                return self.reply(instruction, "length" if self.protocol == 2.0 else "instruction")
+            address, data = split
+            if instruction == WRITE:
+                return self.reply(WRITE, self.apply_write(address, data, now))
+            plan = _plan(self.model, address, len(data))
+            if isinstance(plan, str):
+                return self.reply(REG_WRITE, plan)
+            self._pending.append((address, bytes(data)))
+            self._set("registered", 1)
+            return self.reply(REG_WRITE)
+        if instruction == ACTION:
+            if not self._pending:
+                return self.reply(ACTION, "instruction" if self.protocol == 1.0 else None)
+            error = None
+            for address, data in self._pending:
+                error = self.apply_write(address, data, now) or error
+            self._pending.clear()
+            self._set("registered", 0)
+            return self.reply(ACTION, error)
+        if instruction == RESET:
+            keep = {0x01: ("id",), 0x02: ("id", "baud_rate")}.get(params[0] if params else 0xFF, ())
+            status = self.reply(RESET)
+            old_id = self.id
+            self._reset_memory(keep=keep if self.protocol == 2.0 else ())
+            self._after_reset(now, old_id)
+            return status
+        if instruction == REBOOT:
+            status = self.reply(REBOOT)
+            self.clear_faults()
+            self._reset_memory(keep=(), ram_only=True)
+            self._after_reset(now, self.id)
+            return status
+        return self.reply(instruction, "instruction")  # pragma: no cover - table lists more than handled
+
+    def _after_reset(self, now: float, old_id: int) -> None:
+        self._pending.clear()
+        self._p0, self._t0 = self._position(now), now
+        self._set("goal_position", round(self._p0))
+        self._load_motion()
+        self.refresh(now)
+        if self.id != old_id and self.on_id_change:
+            self.on_id_change(self, old_id)
+
+    def bad_packet_reply(self) -> bytes | None:
+        """Status for an instruction whose checksum/CRC failed."""
+        return self.reply(WRITE, "checksum")
+
+    def __repr__(self) -> str:
+        return f"SimServo(id={self.id}, model={self.model.name!r})"
