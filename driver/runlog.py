@@ -1,0 +1,103 @@
+"""Run logs: one folder per run with meta.json, ticks.csv, present.csv and events.jsonl.
+
+Everything is written incrementally: events are flushed as they happen, the CSV files at
+least once per ``flush_every`` rows (the runner uses one gait cycle), and meta.json is
+rewritten atomically at the start and at the end, so a crash loses at most the last cycle.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any, Sequence, TextIO
+
+
+def local_iso_now() -> str:
+    """ISO 8601 local time with its UTC offset, e.g. 2026-12-12T14:03:07.123+01:00."""
+    return datetime.now().astimezone().isoformat(timespec="milliseconds")
+
+
+class CsvStream:
+    """A CSV file written row by row with a fixed header, flushed every ``flush_every`` rows."""
+
+    def __init__(self, path: Path, header: Sequence[str], flush_every: int = 50):
+        self.path = path
+        self._fh: TextIO = open(path, "w", newline="", buffering=1 << 16)
+        self._fh.write(",".join(header) + "\n")
+        self._fh.flush()
+        self.flush_every = max(1, int(flush_every))
+        self._pending = 0
+        self.rows = 0
+
+    def write(self, line: str) -> None:
+        self._fh.write(line)
+        self._fh.write("\n")
+        self.rows += 1
+        self._pending += 1
+        if self._pending >= self.flush_every:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._fh.closed:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        self._pending = 0
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self.flush()
+            self._fh.close()
+
+
+class RunLog:
+    """The folder ``<log_dir>/<YYYYmmdd-HHMMSS>-<robot>/`` and its files."""
+
+    def __init__(self, log_dir: Path | str, robot_name: str, meta: dict[str, Any]):
+        root = Path(log_dir)
+        root.mkdir(parents=True, exist_ok=True)
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        path = root / f"{stamp}-{robot_name}"
+        n = 2
+        while path.exists():
+            path = root / f"{stamp}-{robot_name}-{n}"
+            n += 1
+        path.mkdir()
+        self.path = path
+        self.meta: dict[str, Any] = {**meta, "start_time": local_iso_now(), "stop_reason": "running"}
+        self._events = open(path / "events.jsonl", "w", buffering=1)
+        self.ticks: CsvStream | None = None
+        self.present: CsvStream | None = None
+        self.write_meta()
+
+    def open_ticks(self, header: Sequence[str], flush_every: int) -> CsvStream:
+        self.ticks = CsvStream(self.path / "ticks.csv", header, flush_every)
+        return self.ticks
+
+    def open_present(self, header: Sequence[str], flush_every: int) -> CsvStream:
+        self.present = CsvStream(self.path / "present.csv", header, flush_every)
+        return self.present
+
+    def event(self, kind: str, message: str = "", **data: Any) -> None:
+        record = {"time": local_iso_now(), "t_mono": time.monotonic(), "kind": kind, "message": message, **data}
+        self._events.write(json.dumps(record, default=str) + "\n")
+        self._events.flush()
+
+    def write_meta(self) -> None:
+        tmp = self.path / "meta.json.tmp"
+        tmp.write_text(json.dumps(self.meta, indent=2, default=str) + "\n")
+        os.replace(tmp, self.path / "meta.json")
+
+    def close(self, stop_reason: str, **extra: Any) -> None:
+        """Finish every file; safe to call more than once (the first reason wins)."""
+        if self.meta.get("stop_reason") == "running":
+            self.meta.update(extra, stop_reason=stop_reason, end_time=local_iso_now())
+        for stream in (self.ticks, self.present):
+            if stream is not None:
+                stream.close()
+        if not self._events.closed:
+            self.event("stop", self.meta["stop_reason"])
+            self._events.close()
+        self.write_meta()
