@@ -1,0 +1,213 @@
+"""Vectorised parsing of a comma-separated block of decimal numbers (Motive's data rows).
+
+Motive writes every value as plain decimal text (``-0.724127``, ``1352``), empty when a value
+is missing. Instead of converting millions of cells one at a time, each cell is read as the two
+little-endian 8-byte words that end it and decoded with SWAR digit arithmetic in numpy (the
+"eight digits at once" trick of fast float parsers). The value is the exact integer mantissa
+(at most 8 integer and 7 fractional digits) over a power of ten, so it is correctly rounded:
+identical to ``float(text)``. Cells this path cannot decode (exponents, ``nan``, more digits)
+are converted one by one with ``float``, so any number Python reads is accepted.
+
+The block is cut at line ends into pieces of about a megabyte (cache sized), decoded on up
+to two threads (numpy releases the GIL in its loops).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+_U = np.uint64
+_ONES = _U(0xFFFFFFFFFFFFFFFF)
+_Z30 = _U(0x3030303030303030)
+_KF0 = _U(0xF0F0F0F0F0F0F0F0)
+_K06 = _U(0x0606060606060606)
+_K33 = _U(0x3333333333333333)
+_K01 = _U(0x0101010101010101)
+_K80 = _U(0x8080808080808080)
+_DOTS = _U(0x2E2E2E2E2E2E2E2E)
+# _KEEP[k]: the k most significant bytes of a little-endian word, i.e. its LAST k characters.
+_KEEP = np.array([((1 << 64) - 1) ^ ((1 << (8 * (8 - k))) - 1) for k in range(9)], dtype=np.uint64)
+_FILL = _Z30 & ~_KEEP  # '0' characters where bytes are not kept
+_POW10 = 10.0 ** np.arange(9)
+_POW10_INT = (10 ** np.arange(9)).astype(np.uint64)
+_PAD = 16  # bytes before the data so that every cell has two whole words before its end
+_PIECE = 1 << 18
+_THREADS = max(1, min(2, os.cpu_count() or 1))
+
+
+@dataclass
+class BlockError(ValueError):
+    """A row with the wrong number of cells (``column`` None, ``text`` = cells found) or a cell
+    that is not a number. ``row`` and ``column`` are 0-based within the block."""
+
+    row: int
+    column: int | None
+    text: str
+
+    def __str__(self) -> str:
+        where = f"row {self.row}" + ("" if self.column is None else f", column {self.column}")
+        return f"{where}: {self.text!r}"
+
+
+def _eight_digits(v: np.ndarray) -> np.ndarray:
+    """8 ASCII digits per word (first character most significant) -> their integer value."""
+    v = v - _Z30
+    v = (v * _U(10) + (v >> _U(8))) & _U(0x00FF00FF00FF00FF)
+    v = (v * _U(100) + (v >> _U(16))) & _U(0x0000FFFF0000FFFF)
+    return (v * _U(10000) + (v >> _U(32))) & _U(0xFFFFFFFF)
+
+
+def _all_digits(v: np.ndarray) -> np.ndarray:
+    return ((v & _KF0) | (((v + _K06) & _KF0) >> _U(4))) == _K33
+
+
+def _integer_part(words, int_end, n_int):
+    """The integer formed by the ``n_int`` (0..8) digits that end at ``int_end``, and a digit check."""
+    keep = _ONES << ((8 - n_int) * 8).astype(np.uint64)
+    hi = words[int_end - 8]
+    hi = (hi & keep) | (_Z30 & ~keep)
+    return _eight_digits(hi), _all_digits(hi) & (n_int >= 0) & (n_int <= 8)
+
+
+def _decode_fixed(words, minus, end, length, decimals: int):
+    """Cells with exactly ``decimals`` digits after a '.' (Motive's usual layout)."""
+    lo = words[end - 8]
+    dot_ok = ((lo >> _U(8 * (7 - decimals))) & _U(0xFF)) == _U(0x2E)
+    frac = (lo & _KEEP[decimals]) | _FILL[decimals]
+    integer, ok = _integer_part(words, end - (decimals + 1), length - (decimals + 1) - minus)
+    ok &= dot_ok & _all_digits(frac)
+    values = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64) / _POW10[decimals]
+    np.negative(values, out=values, where=minus)
+    return values, ok
+
+
+def _decode_any(words, minus, end, length):
+    """Cells with 0..7 decimals, each its own (integers included)."""
+    n = np.minimum(length, 8)
+    lo = (words[end - 8] & _KEEP[n]) | _FILL[n]
+    x = lo ^ _DOTS  # a '.' becomes a zero byte; locate the lowest zero byte
+    z = (x - _K01) & ~x & _K80
+    has_dot = z != 0
+    dot_byte = (np.frexp((z & (~z + _U(1))).astype(np.float64))[1] - 8) // 8
+    decimals = np.where(has_dot, 7 - dot_byte, 0)
+    frac = (lo & _KEEP[decimals]) | _FILL[decimals]
+    int_len = np.where(has_dot, decimals + 1, 0)
+    integer, ok = _integer_part(words, end - int_len, length - int_len - minus)
+    ok &= _all_digits(frac) & (length - minus > 0)
+    values = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64) / _POW10[decimals]
+    np.negative(values, out=values, where=minus)
+    return values, ok
+
+
+def _cell_ends(b: np.ndarray, crlf: bool) -> tuple[np.ndarray, int]:
+    """Offsets of every ',' and line end ('\r' of '\r\n' when ``crlf``), and the line-end byte.
+
+    No other character below '-' belongs in a number, so one comparison finds them all; if some
+    other such character is present, the exact test is used instead."""
+    ends = np.flatnonzero(b < 45)
+    seps = b[ends]
+    eol = 13 if crlf else 10
+    good = (seps == 44) | (seps == eol)
+    if crlf:
+        lf = seps == 10
+        if not np.all(good | lf):
+            ends = np.flatnonzero((b == 44) | (b == 13))
+        else:
+            ends = ends[~lf]
+    elif not np.all(good):
+        ends = np.flatnonzero((b == 44) | (b == 10))
+    return ends, eol
+
+
+def _parse_piece(buf: bytes, words, lo: int, hi: int, ncols: int, cols, decimals: int, crlf: bool):
+    """Rows in buf[lo:hi] (whole lines) -> (values, error or None); offsets are into ``buf``."""
+    b = np.frombuffer(buf, np.uint8)
+    ends, eol = _cell_ends(b[lo:hi], crlf)
+    ends += lo
+    at_eol = b[ends] == eol
+    counts = np.diff(np.flatnonzero(at_eol), prepend=-1)
+    if counts.size == 0 or np.any(counts != ncols):
+        row = int(np.flatnonzero(counts != ncols)[0]) if counts.size else 0
+        return None, BlockError(row, None, str(int(counts[row]) if counts.size else 0))
+    starts = np.empty_like(ends)
+    starts[0] = lo
+    starts[1:] = ends[:-1] + 1
+    if crlf:
+        starts[1:] += at_eol[:-1]
+    shape = (counts.size, ncols)
+    if cols is not None:
+        ends = ends.reshape(shape)[:, cols].ravel()
+        starts = starts.reshape(shape)[:, cols].ravel()
+    length = ends - starts
+    minus = b[starts] == 45
+    values, ok = _decode_fixed(words, minus, ends, length, decimals)
+    empty = length == 0
+    values[empty] = np.nan
+    ok |= empty
+    if not ok.all():
+        redo = np.flatnonzero(~ok)
+        v2, ok2 = _decode_any(words, minus[redo], ends[redo], length[redo])
+        values[redo] = v2
+        for i in redo[~ok2]:
+            text = buf[starts[i]:ends[i]].decode("utf-8", "replace")
+            try:
+                values[i] = float(text)
+            except ValueError:
+                ncell = ncols if cols is None else len(cols)
+                col = i % ncell if cols is None else cols[i % ncell]
+                return None, BlockError(int(i // ncell), int(col), text)
+    if cols is None:
+        return values.reshape(shape), None
+    out = np.full(shape, np.nan)
+    out[:, cols] = values.reshape(shape[0], len(cols))
+    return out, None
+
+
+def _guess_decimals(first_line: bytes) -> int:
+    """The most common number of digits after '.' in a line (Motive writes all alike)."""
+    counts = [len(c) - c.index(b".") - 1 for c in first_line.rstrip(b"\r").split(b",") if b"." in c]
+    counts = [c for c in counts if 0 < c <= 7]
+    return max(set(counts), key=counts.count) if counts else 6
+
+
+def parse_block(text: bytes, ncols: int, columns: Sequence[int] | None = None, start: int = 0) -> np.ndarray:
+    """Rows of ``ncols`` comma-separated cells, ``text[start:]`` -> (rows, ncols) float64.
+
+    Empty cells are NaN. ``columns`` limits parsing to those columns (the others stay NaN: e.g.
+    a TimeCode). Lines end in '\n' or '\r\n' (as the first line does). Raises
+    :class:`BlockError` for a row with another number of cells or a cell that is not a number.
+    The text before ``start`` (a file's header) saves a copy: cells are read as words that may
+    begin before their first byte.
+    """
+    first_eol = text.find(b"\n", start)
+    crlf = first_eol > start and text[first_eol - 1:first_eol] == b"\r"
+    if start < _PAD or not text.endswith(b"\n"):
+        text = b"0" * _PAD + text[start:] + (b"" if text.endswith(b"\n") else b"\r\n" if crlf else b"\n")
+        start = _PAD
+    words = np.ndarray(shape=(len(text) - 7,), dtype="<u8", buffer=text, strides=(1,))
+    cuts = [start]
+    while cuts[-1] < len(text):
+        nl = text.find(b"\n", cuts[-1] + _PIECE)
+        cuts.append(len(text) if nl < 0 else nl + 1)
+    first_eol = text.find(b"\n", start)
+    decimals = _guess_decimals(text[start:first_eol])
+    cols = None if columns is None else np.asarray(columns, dtype=np.intp)
+
+    def work(k: int):
+        return _parse_piece(text, words, cuts[k], cuts[k + 1], ncols, cols, decimals, crlf)
+
+    if len(cuts) > 2 and _THREADS > 1:
+        with ThreadPoolExecutor(_THREADS) as pool:
+            results = list(pool.map(work, range(len(cuts) - 1)))
+    else:
+        results = [work(k) for k in range(len(cuts) - 1)]
+    for k, (_, err) in enumerate(results):
+        if err is not None:
+            err.row += text.count(b"\n", start, cuts[k])
+            raise err
+    return results[0][0] if len(results) == 1 else np.concatenate([r for r, _ in results])

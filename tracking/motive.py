@@ -1,0 +1,411 @@
+"""OptiTrack Motive CSV exports (format versions 1.21-1.25) -> a typed :class:`Take`.
+
+Layout (Motive's documentation and the fixtures in ``shared/fixtures/optitrack``): line 1 holds
+``key,value`` pairs; then a blank line; then header rows Type, Name, ID, [Parent], component
+(``Rotation``, ``Position``, ``Mean Marker Error``, ...), labelled in column 2 since 1.23 and
+unlabelled before; then the axis row ``Frame,Time (Seconds),[TimeCode,]X,Y,Z,...`` and the data.
+
+Conventions of the result: lengths in metres whatever ``Length Units`` says (a file without the
+key is read as metres, Motive's default, unless ``length_units=`` says otherwise); rotations as
+unit quaternions (x, y, z, w), scalar last, Euler exports converted with the order ``Rotation
+Type`` names (intrinsic rotations about the rigid body's axes, Motive's rotating-frame
+convention; a file without the key and three rotation columns is read as ``XYZ``); an empty
+cell is NaN; time is Frame / Export Frame Rate (the Time column is rounded in some exports).
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+from tracking.errors import TakeError
+from tracking.fastcsv import BlockError, parse_block
+
+# metres per unit; keys are lower-case spellings Motive and users write
+LENGTH_UNITS: Mapping[str, tuple[str, float]] = MappingProxyType({
+    **dict.fromkeys(("meters", "meter", "metres", "metre", "m"), ("Meters", 1.0)),
+    **dict.fromkeys(("centimeters", "centimeter", "centimetres", "centimetre", "cm"), ("Centimeters", 0.01)),
+    **dict.fromkeys(("millimeters", "millimeter", "millimetres", "millimetre", "mm"), ("Millimeters", 0.001)),
+    **dict.fromkeys(("inches", "inch", "in"), ("Inches", 0.0254)),
+    **dict.fromkeys(("feet", "foot", "ft"), ("Feet", 0.3048)),
+})
+DEFAULT_LENGTH_UNITS = "Meters"  # Motive's default export unit, used when the key is absent
+DEFAULT_EULER_ORDER = "XYZ"  # Motive's default Euler order
+LENGTH_COMPONENTS = frozenset({"position", "mean marker error", "error per marker", "marker error"})
+HEADER_LABELS = ("type", "name", "id", "parent")
+MAX_HEADER_LINES = 16
+
+# AM/PM markers Motive writes in the locales seen so far (English, Hungarian, German, CJK ...)
+_PM = {"pm", "p.m.", "du.", "du", "nachm.", "nm.", "午後", "下午", "오후", "odp.", "ip."}
+_AM = {"am", "a.m.", "de.", "de", "vorm.", "vm.", "午前", "上午", "오전", "dop.", "ap."}
+_START_TIME = re.compile(
+    r"^\s*(\d{4})-(\d{1,2})-(\d{1,2})[ T](\d{1,2})[.:](\d{2})[.:](\d{2})(?:[.,](\d{1,6}))?\s*(.*?)\s*$"
+)
+
+
+@dataclass(frozen=True)
+class TakeMetadata:
+    """The key/value pairs of line 1, typed. ``raw`` keeps every pair as written."""
+
+    format_version: str
+    take_name: str
+    export_fps: float
+    capture_fps: float | None
+    capture_start: datetime | None  # local wall-clock time as recorded, None if unreadable
+    capture_start_frame: int | None
+    total_frames: int | None
+    exported_frames: int | None
+    rotation_type: str  # 'Quaternion' or an Euler order such as 'XYZ'
+    length_units: str  # canonical name of the units of the file ('Meters', 'Millimeters', ...)
+    length_units_source: str  # 'file', 'default' (key absent) or 'override'
+    coordinate_space: str | None
+    raw: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
+
+
+@dataclass(frozen=True, eq=False)
+class Asset:
+    """One asset's columns: a rigid body, rigid-body marker, marker, bone, ...
+
+    ``position`` is (N, 3) metres, ``rotation`` (N, 4) quaternions x, y, z, w; either is None if
+    the asset has no such columns. ``extras`` holds per-frame scalars by component name
+    (``Mean Marker Error`` in metres, ``Marker Quality`` 0..1, ...).
+    """
+
+    type: str
+    name: str
+    id: str
+    parent: str | None
+    columns: tuple[str, ...]
+    position: np.ndarray | None
+    rotation: np.ndarray | None
+    extras: Mapping[str, np.ndarray]
+
+    @property
+    def present(self) -> np.ndarray:
+        """Frames in which all the asset's position and rotation values are present."""
+        parts = [a for a in (self.position, self.rotation) if a is not None]
+        if not parts:
+            parts = [np.column_stack(list(self.extras.values()))]
+        return np.all(np.isfinite(np.hstack(parts)), axis=1)
+
+    @property
+    def fraction_present(self) -> float:
+        present = self.present
+        return float(present.mean()) if present.size else 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class Take:
+    """A Motive take: metadata, frame numbers, times (s) and assets addressable by type and name."""
+
+    path: Path
+    meta: TakeMetadata
+    frame: np.ndarray  # (N,) int64, as exported (sub-ranges keep the take's numbering)
+    time: np.ndarray  # (N,) s = frame / export fps
+    assets: tuple[Asset, ...]
+    timecode: tuple[str, ...] | None = None
+
+    @property
+    def fps(self) -> float:
+        return self.meta.export_fps
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.frame.size)
+
+    def of_type(self, type: str) -> tuple[Asset, ...]:
+        want = _norm(type)
+        return tuple(a for a in self.assets if _norm(a.type) == want)
+
+    @property
+    def rigid_bodies(self) -> tuple[Asset, ...]:
+        return self.of_type("Rigid Body")
+
+    @property
+    def markers(self) -> tuple[Asset, ...]:
+        return self.of_type("Marker")
+
+    def asset(self, name: str, type: str | None = None) -> Asset:
+        """The asset called ``name`` (of ``type`` if given); a clear error if absent or ambiguous."""
+        found = [a for a in self.assets if a.name == name and (type is None or _norm(a.type) == _norm(type))]
+        if len(found) == 1:
+            return found[0]
+        if found:
+            kinds = " and ".join(sorted({a.type for a in found}))
+            raise TakeError(f"{self.path.name}: {name!r} is a {kinds}; say which type")
+        pool = self.of_type(type) if type else self.assets
+        have = ", ".join(repr(a.name) for a in pool) or "none"
+        kind = type or "asset"
+        raise TakeError(f"{self.path.name}: expected a {kind} named {name!r}, got {have}")
+
+    def __getitem__(self, key: tuple[str, str]) -> Asset:
+        type, name = key
+        return self.asset(name, type)
+
+
+def _norm(type: str) -> str:
+    return type.strip().lower().replace("_", " ")
+
+
+def parse_start_time(text: str) -> datetime | None:
+    """``2016-01-05 03.49.50.755 PM`` (or a localised AM/PM marker, or none) -> datetime."""
+    m = _START_TIME.match(text or "")
+    if not m:
+        return None
+    year, month, day, hour, minute, second = (int(g) for g in m.groups()[:6])
+    micro = int((m.group(7) or "0").ljust(6, "0"))
+    suffix = m.group(8).lower()
+    if suffix in _PM and hour < 12:
+        hour += 12
+    elif suffix in _AM and hour == 12:
+        hour = 0
+    try:
+        return datetime(year, month, day, hour, minute, second, micro)
+    except ValueError:
+        return None
+
+
+def read_take(path: str | Path, *, length_units: str | None = None, euler_order: str | None = None) -> Take:
+    """Read a Motive CSV export. ``length_units`` overrides the file's key (or its absence);
+    ``euler_order`` overrides ``Rotation Type`` for Euler exports."""
+    path = Path(path)
+    try:
+        text = path.read_bytes()
+    except OSError as err:
+        raise TakeError(f"{path}: cannot read ({err.strerror or err})") from None
+    return parse_take(text, path, length_units=length_units, euler_order=euler_order)
+
+
+def _cells(line: bytes) -> list[str]:
+    try:
+        decoded = line.decode("utf-8")
+    except UnicodeDecodeError:
+        decoded = line.decode("latin-1")
+    return next(csv.reader([decoded.rstrip("\r\n")]), [])
+
+
+def _number(meta: dict[str, str], key: str, kind=float):
+    text = meta.get(key, "").strip()
+    if not text:
+        return None
+    try:
+        return kind(float(text)) if kind is int else kind(text)
+    except ValueError:
+        return None
+
+
+def _metadata(cells: list[str], where: str, length_units: str | None, euler_order: str | None,
+              rotation_cols: int) -> TakeMetadata:
+    raw = {}
+    for i in range(0, len(cells) - 1, 2):
+        key = cells[i].strip()
+        if key:
+            raw[key] = cells[i + 1].strip()
+    export_fps = _number(raw, "Export Frame Rate") or _number(raw, "Capture Frame Rate")
+    if not export_fps or export_fps <= 0:
+        raise TakeError(f"{where} line 1: expected 'Export Frame Rate' (or 'Capture Frame Rate') "
+                        f"with a positive number, got {raw.get('Export Frame Rate', 'none')!r}")
+    if length_units is not None:
+        units_text, source = length_units, "override"
+    elif raw.get("Length Units"):
+        units_text, source = raw["Length Units"], "file"
+    else:
+        units_text, source = DEFAULT_LENGTH_UNITS, "default"
+    units = LENGTH_UNITS.get(units_text.strip().lower())
+    if units is None:
+        raise TakeError(f"{where} line 1: expected Length Units Meters, Centimeters or Millimeters, "
+                        f"got {units_text!r}")
+    rotation = euler_order or raw.get("Rotation Type") or ("Quaternion" if rotation_cols != 3 else DEFAULT_EULER_ORDER)
+    return TakeMetadata(
+        format_version=raw.get("Format Version", ""),
+        take_name=raw.get("Take Name", ""),
+        export_fps=float(export_fps),
+        capture_fps=_number(raw, "Capture Frame Rate"),
+        capture_start=parse_start_time(raw.get("Capture Start Time", "")),
+        capture_start_frame=_number(raw, "Capture Start Frame", int),
+        total_frames=_number(raw, "Total Frames in Take", int),
+        exported_frames=_number(raw, "Total Exported Frames", int),
+        rotation_type=rotation,
+        length_units=units[0],
+        length_units_source=source,
+        coordinate_space=raw.get("Coordinate Space") or None,
+        raw=MappingProxyType(raw),
+    )
+
+
+def _header_rows(rows: list[list[str]], first_line: int, where: str) -> dict[str, list[str]]:
+    """Type/Name/ID/Parent/component rows, labelled (1.23+) or by position (1.21, 1.22)."""
+    labelled = any(len(r) > 1 and r[1].strip().lower() in HEADER_LABELS for r in rows)
+    if labelled:
+        out: dict[str, list[str]] = {}
+        for r in rows:
+            label = r[1].strip().lower() if len(r) > 1 else ""
+            if label in HEADER_LABELS:
+                out[label] = r
+            elif "type" in out:
+                out["component"] = r  # the unlabelled row after the labelled ones
+        missing = [k for k in ("type", "name", "component") if k not in out]
+        if missing:
+            raise TakeError(f"{where} line {first_line}: expected header rows Type, Name, ID and a "
+                            f"component row, got no {missing[0]!r} row")
+        return out
+    rows = [r for r in rows if any(c.strip() for c in r)]
+    names = {4: ("type", "name", "id", "component"), 5: ("type", "name", "id", "parent", "component")}
+    if len(rows) not in names:
+        raise TakeError(f"{where} line {first_line}: expected 4 or 5 header rows (Type, Name, ID, "
+                        f"[Parent], component) before 'Frame,Time', got {len(rows)}")
+    return dict(zip(names[len(rows)], rows))
+
+
+def _describe(asset_of_col: dict[int, str], col: int, axis: list[str]) -> str:
+    label = axis[col] if col < len(axis) else ""
+    return f" ({asset_of_col[col]} {label})".rstrip() if col in asset_of_col else f" ({label})" if label else ""
+
+
+def parse_take(text: bytes, path: str | Path = "take.csv", *, length_units: str | None = None,
+               euler_order: str | None = None) -> Take:
+    """Parse the bytes of a Motive CSV export (see :func:`read_take`)."""
+    path = Path(path)
+    where = path.name
+    if text.startswith(b"\xef\xbb\xbf"):
+        text = text[3:]
+    first = text[: text.find(b"\n")] if b"\n" in text else text
+    cells0 = _cells(first)
+    if not cells0 or cells0[0].strip() != "Format Version":
+        got = first[:40].decode("utf-8", "replace")
+        raise TakeError(f"{where} line 1: expected a Motive CSV export starting 'Format Version,', got {got!r}")
+    # header lines up to the axis row 'Frame,Time...'
+    lines, pos = [], 0
+    while len(lines) < MAX_HEADER_LINES:
+        nl = text.find(b"\n", pos)
+        line = text[pos: len(text) if nl < 0 else nl]
+        lines.append(_cells(line))
+        pos = len(text) if nl < 0 else nl + 1
+        if lines[-1] and lines[-1][0].strip() == "Frame":
+            break
+        if nl < 0:
+            break
+    axis_line = len(lines)  # 1-based number of the axis row
+    axis = [c.strip() for c in lines[-1]]
+    if not axis or axis[0] != "Frame":
+        raise TakeError(f"{where} line {axis_line}: expected the column row 'Frame,Time (Seconds),...' "
+                        f"within the first {MAX_HEADER_LINES} lines, got {','.join(axis)[:40]!r}")
+    time_cols = [i for i, c in enumerate(axis) if c.lower().startswith("time") and c.lower() != "timecode"]
+    if not time_cols:
+        raise TakeError(f"{where} line {axis_line}: expected a 'Time' column after 'Frame', got {axis[:3]}")
+    timecode_col = next((i for i, c in enumerate(axis) if c.lower() == "timecode"), None)
+    ncols = len(axis)
+    header = _header_rows(lines[2:-1], 3, where)
+    for key, row in header.items():
+        extra = [c for c in row[ncols:] if c.strip()]
+        if extra:
+            raise TakeError(f"{where}: the {key} header row has {len(row)} cells, expected at most {ncols}")
+        header[key] = [c.strip() for c in row] + [""] * (ncols - len(row))
+    leading = {0, time_cols[0]} | ({timecode_col} if timecode_col is not None else set())
+
+    # group columns into assets: consecutive columns with the same type, name and ID
+    groups: dict[tuple[str, str], dict] = {}
+    asset_of_col: dict[int, str] = {}
+    prev = None
+    for c in range(ncols):
+        if c in leading:
+            continue
+        kind, name = header["type"][c], header["name"][c]
+        if not kind:
+            if axis[c] or header["component"][c]:
+                raise TakeError(f"{where} line 3, column {c + 1}: expected an asset type for column "
+                                f"{header['component'][c]} {axis[c]}, got an empty cell")
+            continue  # padding
+        key = (kind, name)
+        if key not in groups:
+            groups[key] = {"id": header.get("id", [""] * ncols)[c], "parent": header.get("parent", [""] * ncols)[c] or None,
+                           "cols": []}
+        elif prev != key and any(header["component"][c] == header["component"][k] and axis[c] == axis[k]
+                                 for k in groups[key]["cols"]):
+            raise TakeError(f"{where} line 4, column {c + 1}: {kind} {name!r} appears twice with the same columns")
+        groups[key]["cols"].append(c)
+        asset_of_col[c] = f"{kind} {name!r} {header['component'][c]}".rstrip()
+        prev = key
+
+    rotation_cols = max((sum(header["component"][c] == "Rotation" for c in g["cols"]) for g in groups.values()),
+                        default=4)
+    meta = _metadata(cells0, where, length_units, euler_order, rotation_cols)
+    scale = LENGTH_UNITS[meta.length_units.lower()][1]
+
+    numeric = [c for c in range(ncols) if c != timecode_col]
+    if pos >= len(text) or not text[pos:].strip():
+        raise TakeError(f"{where} line {axis_line + 1}: expected data rows after the header, got the end of the file")
+    clean_end = text.endswith(b"\n") and not text.endswith((b"\n\n", b"\n\r\n"))
+    body = text if clean_end else text.rstrip(b"\r\n\t ")  # parse_block adds the line end
+    try:
+        data = parse_block(body, ncols, None if timecode_col is None else numeric, start=pos)
+    except BlockError as err:
+        line = axis_line + 1 + err.row
+        if err.column is None:
+            got = int(err.text)
+            hint = " (truncated row?)" if got < ncols else ""
+            raise TakeError(f"{where} line {line}: expected {ncols} cells as in the header, got {got}{hint}") from None
+        raise TakeError(f"{where} line {line}, column {err.column + 1}{_describe(asset_of_col, err.column, axis)}: "
+                        f"expected a number, got {err.text!r}") from None
+
+    frames = data[:, 0]
+    bad = np.flatnonzero(~np.isfinite(frames) | (frames != np.round(frames)))
+    if bad.size:
+        raise TakeError(f"{where} line {axis_line + 1 + int(bad[0])}, column 1: expected a frame number, "
+                        f"got {'an empty cell' if np.isnan(frames[bad[0]]) else frames[bad[0]]}")
+    frame = frames.astype(np.int64)
+    timecode = None
+    if timecode_col is not None:
+        rows = body[pos:].decode("utf-8", "replace").splitlines()
+        timecode = tuple(r.split(",")[timecode_col].strip() for r in rows if r.strip())
+
+    assets = tuple(_build_asset(kind, name, g, header, axis, data, scale, meta, where)
+                   for (kind, name), g in groups.items())
+    return Take(path=path, meta=meta, frame=frame, time=frame / meta.export_fps, assets=assets, timecode=timecode)
+
+
+def _build_asset(kind: str, name: str, group: dict, header, axis, data: np.ndarray, scale: float,
+                 meta: TakeMetadata, where: str) -> Asset:
+    comps: dict[str, dict[str, int]] = {}
+    for c in group["cols"]:
+        comps.setdefault(header["component"][c], {})[axis[c].upper()] = c
+    columns = tuple(f"{header['component'][c]} {axis[c]}".strip() for c in group["cols"])
+    position = rotation = None
+    extras: dict[str, np.ndarray] = {}
+    for comp, by_axis in comps.items():
+        if comp == "Position" and set(by_axis) == {"X", "Y", "Z"}:
+            position = data[:, [by_axis[a] for a in "XYZ"]] * scale
+        elif comp == "Rotation" and set(by_axis) == {"X", "Y", "Z", "W"}:
+            rotation = data[:, [by_axis[a] for a in "XYZW"]]
+        elif comp == "Rotation" and set(by_axis) == {"X", "Y", "Z"}:
+            rotation = _euler_to_quat(data, by_axis, meta.rotation_type, where, kind, name)
+        else:
+            for ax, c in by_axis.items():
+                label = f"{comp} {ax}".strip() if ax else comp
+                factor = scale if comp.lower() in LENGTH_COMPONENTS else 1.0
+                extras[label] = data[:, c] * factor
+    return Asset(type=kind, name=name, id=group["id"], parent=group["parent"], columns=columns,
+                 position=position, rotation=rotation, extras=MappingProxyType(extras))
+
+
+def _euler_to_quat(data, by_axis, order: str, where: str, kind: str, name: str) -> np.ndarray:
+    """Euler columns (degrees, labelled X, Y, Z) -> quaternions, with the order Rotation Type names."""
+    from scipy.spatial.transform import Rotation
+
+    seq = order.strip().upper()
+    if sorted(seq) != ["X", "Y", "Z"]:
+        raise TakeError(f"{where} line 1: {kind} {name!r} has 3 rotation columns (Euler angles), expected "
+                        f"Rotation Type to be an order such as XYZ, got {order!r}")
+    angles = data[:, [by_axis[a] for a in seq]]
+    quat = np.full((len(data), 4), np.nan)
+    ok = np.all(np.isfinite(angles), axis=1)
+    if ok.any():
+        quat[ok] = Rotation.from_euler(seq, angles[ok], degrees=True).as_quat()
+    return quat
