@@ -24,11 +24,17 @@ geometry:
   leg_length_m: 0.06
   com_offset_m: 0.0
 ground:
-  model: anisotropic_coulomb  # feet slide more easily along their direction of travel than across
+  # Anisotropic Coulomb friction on cardboard (gaits/mechanics/ground.py): along the heading
+  # of a foot's segment (its direction of travel) vs across it. The paper gives no values;
+  # these are assumptions to replace by tilt-table measurements: sliding across the heading
+  # is taken as twice as hard as along it, and forward = backward because the pointed feet
+  # are symmetric fore/aft (nothing justifies a difference; reversing a gait then reverses
+  # its motion). Only ratios matter to the quasi-static model.
+  model: anisotropic_coulomb
   params:
-    mu_forward: 0.25          # foot sliding toward the head
-    mu_backward: 0.35         # foot sliding toward the tail
-    mu_lateral: 0.60          # foot sliding sideways
+    mu_forward: 0.3           # foot sliding toward the head
+    mu_backward: 0.3          # foot sliding toward the tail
+    mu_lateral: 0.6           # foot sliding sideways
 gait:
   amp_shoulder_deg: 10        # A_theta (eq. 3)
   amp_body_deg: 10            # A_alpha (eq. 4)

@@ -26,8 +26,13 @@ from robots.description import (
 GROUND_PARAMS: dict[str, tuple[str, ...]] = {
     "isotropic_coulomb": ("mu",),
     "anisotropic_coulomb": ("mu_forward", "mu_backward", "mu_lateral"),
-    "granular_rft": ("zeta_n_per_m3", "foot_area_m2", "depth_m", "slip_speed_m_s"),
+    # Li, Zhang & Goldman 2013 Fourier coefficients (N/cm^3) and the box foot's size.
+    "granular_rft": ("a00_n_per_cm3", "a10_n_per_cm3", "b01_n_per_cm3", "b11_n_per_cm3", "bm11_n_per_cm3",
+                     "c01_n_per_cm3", "c11_n_per_cm3", "cm11_n_per_cm3", "d10_n_per_cm3",
+                     "foot_length_m", "foot_width_m"),
 }
+# Fourier coefficients of a fit may be negative (e.g. poppy seeds' C11); the rest may not.
+SIGNED_GROUND_PARAMS = frozenset(k for k in GROUND_PARAMS["granular_rft"] if k.endswith("_n_per_cm3"))
 BODY_MODES = ("none", "rule", "gm")
 AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
 
@@ -214,7 +219,9 @@ class _Builder:
         for k, v in params.items():
             if k not in need:
                 self.problem(f"ground.params.{k}", f"unknown parameter for {model} (known: {', '.join(need)})")
-            elif isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0:
+            elif isinstance(v, bool) or not isinstance(v, (int, float)):
+                self.problem(f"ground.params.{k}", f"expected a number, got {v!r}")
+            elif v < 0 and k not in SIGNED_GROUND_PARAMS:
                 self.problem(f"ground.params.{k}", f"expected a non-negative number, got {v!r}")
         for k in need:
             if k not in params:

@@ -39,11 +39,17 @@ geometry:
   leg_length_m: 0.12
   com_offset_m: 0.0
 ground:
+  # Anisotropic Coulomb friction on particle board (gaits/mechanics/ground.py): along the heading
+  # of a foot's segment (its direction of travel) vs across it. The paper gives no values;
+  # these are assumptions to replace by tilt-table measurements: sliding across the heading
+  # is taken as twice as hard as along it, and forward = backward because the pointed feet
+  # are symmetric fore/aft (nothing justifies a difference; reversing a gait then reverses
+  # its motion). Only ratios matter to the quasi-static model.
   model: anisotropic_coulomb
   params:
-    mu_forward: 0.25
-    mu_backward: 0.35
-    mu_lateral: 0.60
+    mu_forward: 0.3           # foot sliding toward the head
+    mu_backward: 0.3          # foot sliding toward the tail
+    mu_lateral: 0.6           # foot sliding sideways
 gait:
   amp_shoulder_deg: 12        # A_theta (eq. 3)
   amp_body_deg: 17            # A_alpha (eq. 4)

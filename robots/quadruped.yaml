@@ -23,12 +23,22 @@ geometry:
   leg_length_m: 0.09          # hip to foot, projected on the ground
   com_offset_m: 0.0
 ground:
-  model: granular_rft         # poppy seeds (Li, Zhang & Goldman 2013 coefficient form)
+  # Granular resistive force theory (gaits/mechanics/ground.py). Li, Zhang & Goldman,
+  # Science 339:1408 (2013), Fourier fit of the stress per depth, poppy seeds loosely packed
+  # (the bed is fluidised before each run), N/cm^3, as tabulated in their supplement.
+  model: granular_rft
   params:
-    zeta_n_per_m3: 2.0e5      # material scale of the RFT stress coefficients
-    foot_area_m2: 4.0e-4      # 2 cm x 2 cm foot
-    depth_m: 0.01             # intrusion depth of a stance foot
-    slip_speed_m_s: 1.0e-3    # regularisation of the rate-independent force direction
+    a00_n_per_cm3: 0.051
+    a10_n_per_cm3: 0.047
+    b01_n_per_cm3: 0.083
+    b11_n_per_cm3: 0.053
+    bm11_n_per_cm3: 0.020     # B_{-1,1}
+    c01_n_per_cm3: 0.057
+    c11_n_per_cm3: -0.026
+    cm11_n_per_cm3: 0.0       # C_{-1,1}
+    d10_n_per_cm3: 0.025
+    foot_length_m: 0.024      # cube feet, 24 mm x 24 mm (paper, robot description)
+    foot_width_m: 0.024
 gait:
   amp_shoulder_deg: 30        # A_theta (eq. 3)
   amp_body_deg: 30            # A_alpha (eq. 4)

@@ -27,7 +27,9 @@ geometry:
   segment_length_m: 0.07      # between consecutive module centres
   com_offset_m: 0.0
 ground:
-  model: isotropic_coulomb    # foam mat
+  # Isotropic Coulomb friction on the foam mat (gaits/mechanics/ground.py); the value only
+  # sets force magnitudes: with one coefficient for all modules it cancels from the balance.
+  model: isotropic_coulomb
   params:
     mu: 0.5
 gait:

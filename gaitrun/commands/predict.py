@@ -1,0 +1,63 @@
+"""`gaitrun predict`: the model's BL/cycle, displacement per cycle and static stability of a gait."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from rich.console import Console
+from rich.table import Table
+
+from gaitrun.options import _fraction, _radians, add_robot_argument
+from gaits.mechanics.predict import predict
+from robots import load_robot
+
+HELP = "predict a gait's displacement per cycle (BL/cycle) and static stability (geometric mechanics)"
+
+
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """ROBOT --D --phi (shared by predict and heightmap)."""
+    add_robot_argument(parser)
+    parser.add_argument("--D", type=_fraction, default=None, metavar="D",
+                        help="duty factor in (0, 1) (default: the robot file's)")
+    parser.add_argument("--phi", type=_fraction, default=None, metavar="PHI",
+                        help="lateral phase lag in [0, 1) (default: the robot file's)")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_model_arguments(parser)
+    parser.add_argument("--body", choices=("none", "rule", "gm"), default=None,
+                        help="body-leg coordination: none (straight back), rule (-(phi+1/2)pi), gm "
+                             "(geometric mechanics optimum); default: the robot file's")
+    parser.add_argument("--phase-offset", type=_radians, default=None, metavar="RAD",
+                        help="explicit body-leg phase offset phi_0 in rad (phase_b = phase_c + phi_0)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    robot = load_robot(args.robot)
+    p = predict(robot, D=args.D, phi=args.phi, body=args.body, phase_offset=args.phase_offset)
+    if args.json:
+        console.file.write(json.dumps(p.as_json()) + "\n")
+        return 0
+    t = Table(title=f"{p.robot}: D = {p.D:.3g}, phi_lat = {p.phi:.3g}, body = {p.body} (model prediction)",
+              box=None, show_header=False, padding=(0, 2))
+    t.add_column(style="bold")
+    t.add_column()
+    off = "—" if p.phase_offset is None else f"{p.phase_offset:+.4f} rad ({p.phase_offset / math.pi:+.3f} pi)"
+    d = p.displacement
+    rows = [
+        ("phase offset phi_0", off),
+        ("phase offset source", p.phase_offset_source),
+        ("BL/cycle", f"{p.bl_per_cycle:.4f}"),
+        ("displacement per cycle", f"x = {d['x']:+.4f} BL, y = {d['y']:+.4f} BL, theta = {d['theta']:+.4f} rad"),
+        ("static stability", f"{p.stability:.3f} of the cycle"),
+        ("unstable instant", "yes (one side all in swing; stability counts as 0)" if p.unstable else "no"),
+    ]
+    if not p.converged:
+        rows.append(("[yellow]warning[/]", "some force balances did not converge"))
+    for k, v in rows:
+        t.add_row(k, v)
+    console.print(t)
+    return 0

@@ -1,0 +1,195 @@
+"""Planar kinematics of a robot at a batch of shapes (phase_c, phase_b).
+
+Model (the project's choice, documented in ../shared/method.md terms):
+
+* The spine is a chain of ``n`` nodes head to tail: leg-pair centres for legged robots,
+  module centres for the sidewinder, ``segment_length_m`` apart. Body joint j sits midway
+  between nodes j and j+1; node j's segment has yaw beta_j and beta_{j+1} = beta_j + alpha_j
+  (alpha_j counter-clockwise, eq. 4). The sidewinder has 7 modules and so 6 inter-module
+  joints; ``lateral7`` turns the tail cap, which carries no contact, and is not modelled.
+* Legs are massless straight bars of ``leg_length_m`` from hips ``hip_half_width_m`` either
+  side of the spine; the shoulder angle theta (eq. 3) tilts a leg toward the head: left leg
+  direction (sin th, cos th), right (sin th, -cos th) in its segment's frame (x to the head,
+  y to the left). The ideal independent-leg prescription is used for every legged robot.
+* Mass is spread equally over the nodes; the centre of mass is their mean plus
+  ``com_offset_m`` along the mean heading. The body frame sits at the centre of mass with the
+  mean segment yaw (a "minimum perturbation"-like choice that keeps the frame on the body).
+
+All outputs are batched: arrays shaped (n_shapes, n_contacts, ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gaits import hildebrand as hb
+from robots.description import Robot
+
+TWO_PI = hb.TWO_PI
+
+
+@dataclass(frozen=True)
+class Body:
+    """What the mechanics needs from a robot description (SI units, radians)."""
+
+    name: str
+    kind: str  # 'legged' | 'sidewinder'
+    nodes: int  # leg pairs or modules
+    contact_names: tuple[str, ...]
+    segment_length: float
+    hip_half_width: float
+    leg_length: float
+    com_offset: float
+    body_length: float
+    mass: float
+    amp_shoulder: float  # rad
+    amp_body: float | None  # rad; None = sidewinder rule 5.6 * phi
+    ground_model: str
+    ground_params: dict
+
+    @classmethod
+    def from_robot(cls, robot: Robot) -> "Body":
+        g = robot.geometry
+        legged = robot.kind != "sidewinder"
+        a_s = np.radians(robot.gait.amp_shoulder_deg or 0.0) if legged else 0.0
+        a_b = robot.gait.amp_body_deg
+        return cls(
+            name=robot.name, kind=robot.kind, nodes=robot.pairs if legged else robot.modules,
+            contact_names=tuple(robot.legs), segment_length=g.segment_length_m,
+            hip_half_width=g.hip_half_width_m, leg_length=g.leg_length_m, com_offset=g.com_offset_m,
+            body_length=g.body_length_m, mass=g.mass_kg, amp_shoulder=float(a_s),
+            amp_body=None if a_b is None else float(np.radians(a_b)),
+            ground_model=robot.ground.model, ground_params=dict(robot.ground.params),
+        )
+
+    @property
+    def legged(self) -> bool:
+        return self.kind != "sidewinder"
+
+    @property
+    def n_contacts(self) -> int:
+        return 2 * self.nodes if self.legged else self.nodes
+
+    def body_amplitude(self, phi: float) -> float:
+        """A_alpha in rad: the robot's, or 5.6 * phi for the sidewinder (constant curvature)."""
+        if self.amp_body is None:
+            return hb.SIDEWINDER_AMPLITUDE_PER_PHI * phi
+        return self.amp_body
+
+    @property
+    def left(self) -> np.ndarray:
+        """Mask of left-side contacts (legged robots: L1, L2, ...)."""
+        return np.array([n.startswith("L") for n in self.contact_names])
+
+    @property
+    def right(self) -> np.ndarray:
+        return np.array([n.startswith("R") for n in self.contact_names])
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Contacts at a batch of shapes, in the body frame (origin at the centre of mass).
+
+    r: (n, K, 2) contact positions; dr_c, dr_b: (n, K, 2) their derivatives with respect to
+    phase_c and phase_b; stance: (n, K) bool; yaw: (n, K) heading of each contact's segment
+    and foot_yaw: (n, K) of its foot (segment yaw minus/plus the shoulder angle), both relative
+    to the body frame; nodes: (n, nodes, 2) spine node positions (for drawing).
+    """
+
+    r: np.ndarray
+    dr_c: np.ndarray
+    dr_b: np.ndarray
+    stance: np.ndarray
+    yaw: np.ndarray
+    foot_yaw: np.ndarray
+    nodes: np.ndarray
+
+    def shape_velocity(self, dphi_c, dphi_b) -> np.ndarray:
+        """Contact velocities (n, K, 2) due to shape change alone, for rates broadcast over n."""
+        dc = np.asarray(dphi_c, dtype=float)[..., None, None]
+        db = np.asarray(dphi_b, dtype=float)[..., None, None]
+        return self.dr_c * dc + self.dr_b * db
+
+
+def shoulder_rate(psi, D, amplitude):
+    """d theta / d psi of eq. 3 (continuous, zero at touchdown and lift-off)."""
+    psi = np.asarray(psi, dtype=float)
+    stance = psi < TWO_PI * D
+    return np.where(
+        stance,
+        -amplitude * np.sin(psi / (2.0 * D)) / (2.0 * D),
+        amplitude * np.sin((psi - TWO_PI * D) / (2.0 * (1.0 - D))) / (2.0 * (1.0 - D)),
+    )
+
+
+def _rot(v, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack((c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]), axis=-1)
+
+
+def _perp(v):
+    """J v: v turned by +90 degrees."""
+    return np.stack((-v[..., 1], v[..., 0]), axis=-1)
+
+
+def kinematics(body: Body, D: float, phi: float, phase_c, phase_b, amp_body: float | None = None) -> Kinematics:
+    """Contact kinematics at shapes (phase_c[i], phase_b[i]); ``amp_body`` overrides A_alpha (rad)."""
+    pc = np.atleast_1d(np.asarray(phase_c, dtype=float))
+    pb = np.broadcast_to(np.asarray(phase_b, dtype=float), pc.shape)
+    n, m = pc.size, body.nodes
+    a_b = body.body_amplitude(phi) if amp_body is None else float(amp_body)
+    # Body wave (eq. 4) and segment yaws (beta_1 = 0 before re-centring).
+    j = np.arange(1, m)
+    lag = TWO_PI * (j - 1) * phi
+    alpha = a_b * np.cos(pb[:, None] - lag)
+    dalpha = -a_b * np.sin(pb[:, None] - lag)
+    beta = np.concatenate((np.zeros((n, 1)), np.cumsum(alpha, axis=1)), axis=1)
+    dbeta = np.concatenate((np.zeros((n, 1)), np.cumsum(dalpha, axis=1)), axis=1)
+    u = np.stack((np.cos(beta), np.sin(beta)), axis=-1)  # (n, m, 2) segment headings
+    half = 0.5 * body.segment_length
+    steps = -half * (u[:, :-1] + u[:, 1:])
+    dsteps = -half * (_perp(u[:, :-1]) * dbeta[:, :-1, None] + _perp(u[:, 1:]) * dbeta[:, 1:, None])
+    zero = np.zeros((n, 1, 2))
+    p = np.concatenate((zero, np.cumsum(steps, axis=1)), axis=1)
+    dp = np.concatenate((zero, np.cumsum(dsteps, axis=1)), axis=1)
+
+    if body.legged:
+        pair = np.repeat(np.arange(1, m + 1), 2)
+        right = np.tile([False, True], m)
+        side = np.where(right, -1.0, 1.0)
+        psi = hb.leg_phase(pc[:, None], pair, phi, right)
+        theta = hb.shoulder_angle(psi, D, body.amp_shoulder)
+        dtheta = shoulder_rate(psi, D, body.amp_shoulder)
+        stance = hb.contact(psi, D).astype(bool)
+        node = pair - 1
+        seg = beta[:, node]
+        local = np.stack((body.leg_length * np.sin(theta),
+                          side * (body.hip_half_width + body.leg_length * np.cos(theta))), axis=-1)
+        dlocal = np.stack((body.leg_length * np.cos(theta), -side * body.leg_length * np.sin(theta)), axis=-1)
+        arm = _rot(local, seg)
+        q = p[:, node] + arm
+        dq_c = _rot(dlocal, seg) * dtheta[..., None]
+        dq_b = dp[:, node] + _perp(arm) * dbeta[:, node, None]
+        foot = seg - side * theta
+    else:
+        psi = hb.leg_phase(pc[:, None], np.arange(1, m + 1), phi)
+        stance = hb.contact(psi, D).astype(bool)
+        seg = beta
+        q, dq_b = p, dp
+        dq_c = np.zeros_like(q)
+        foot = seg
+
+    # Body frame: centre of mass, mean segment yaw.
+    bbar = beta.mean(axis=1)
+    dbbar = dbeta.mean(axis=1)
+    ubar = np.stack((np.cos(bbar), np.sin(bbar)), axis=-1)
+    com = p.mean(axis=1) + body.com_offset * ubar
+    dcom = dp.mean(axis=1) + body.com_offset * _perp(ubar) * dbbar[:, None]
+    r = _rot(q - com[:, None], -bbar[:, None])
+    dr_c = _rot(dq_c, -bbar[:, None])
+    dr_b = _rot(dq_b - dcom[:, None], -bbar[:, None]) - _perp(r) * dbbar[:, None, None]
+    nodes = _rot(p - com[:, None], -bbar[:, None])
+    return Kinematics(r=r, dr_c=dr_c, dr_b=dr_b, stance=stance, yaw=seg - bbar[:, None],
+                      foot_yaw=foot - bbar[:, None], nodes=nodes)

@@ -1,0 +1,207 @@
+"""Body velocity xi(Phi, dPhi) from quasi-static force and torque balance, batched.
+
+For every shape of a batch, find xi = (xi_x, xi_y, xi_theta) in the body frame such that
+the ground forces on the contacts balance:  sum F_k = 0,  sum r_k x F_k = 0, where contact k
+moves at v_k = (xi_x - xi_theta r_ky, xi_y + xi_theta r_kx) + w_k (w_k: shape-change velocity).
+
+* Isotropic laws: the balance is the stationarity of the convex dissipation
+  sum k_k sqrt(|v_k|^2 + eps^2); iteratively reweighted least squares (IRLS) minimises it.
+* Otherwise: damped Newton on the regularised balance, started from the viscous solution.
+
+eps is relative (``eps_rel`` times the RMS shape-change speed of the stance contacts of each
+shape), so scaling dPhi by lambda > 0 scales xi by exactly lambda. It is lowered in stages
+(continuation) down to ``eps_rel``. Every result says whether each shape converged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gaits.mechanics.ground import ContactLaw, force_components
+
+EPS_STAGES = (1e-1, 1e-2)  # continuation before the final eps_rel
+
+
+@dataclass(frozen=True)
+class Solution:
+    xi: np.ndarray  # (n, 3) body velocity
+    converged: np.ndarray  # (n,) bool
+    residual: np.ndarray  # (n,) |balance| / sum of force magnitudes (torque over RMS radius)
+    iterations: int  # iterations of the last stage (max over the batch)
+    contacts: np.ndarray  # (n,) stance contacts per shape; xi = 0 where there are none
+    method: str
+
+    @property
+    def all_converged(self) -> bool:
+        return bool(self.converged.all())
+
+    def report(self) -> str:
+        bad = int((~self.converged).sum())
+        return (f"{self.method}: {self.xi.shape[0]} shapes, {bad} not converged, max residual "
+                f"{float(self.residual.max(initial=0.0)):.2e}, {self.iterations} iterations")
+
+
+class SolverError(RuntimeError):
+    """A balance that did not converge where the caller demanded it."""
+
+
+def _solve3(a, b, ridge):
+    return np.linalg.solve(a + ridge[:, None, None] * np.eye(3), b[..., None])[..., 0]
+
+
+class _Problem:
+    """One batch: contact data by components, (n, K) each; rows can be taken as a subset."""
+
+    def __init__(self, rx, ry, wx, wy, kf, kb, kn, tx, ty, radius, scale):
+        self.rx, self.ry, self.wx, self.wy = rx, ry, wx, wy
+        self.kf, self.kb, self.kn, self.tx, self.ty = kf, kb, kn, tx, ty
+        self.radius, self.scale = radius, scale
+
+    @classmethod
+    def build(cls, r, w, law: ContactLaw) -> "_Problem":
+        active = (law.k_n > 0) | (law.k_forward > 0) | (law.k_backward > 0)
+        cnt = np.maximum(active.sum(axis=1), 1)
+        radius = np.sqrt((np.einsum("nki,nki->nk", r, r) * active).sum(1) / cnt)
+        scale = np.maximum(law.k_forward, np.maximum(law.k_backward, law.k_n)).sum(1)
+        p = cls(r[..., 0], r[..., 1], w[..., 0], w[..., 1], law.k_forward, law.k_backward, law.k_n,
+                law.axis[..., 0], law.axis[..., 1], np.maximum(radius, 1e-9), np.maximum(scale, 1e-300))
+        p.contacts = active.sum(axis=1)
+        p.speed = np.sqrt(((w[..., 0] ** 2 + w[..., 1] ** 2) * active).sum(1) / cnt)
+        return p
+
+    def rows(self, idx) -> "_Problem":
+        return _Problem(*(getattr(self, k)[idx] for k in
+                          ("rx", "ry", "wx", "wy", "kf", "kb", "kn", "tx", "ty", "radius", "scale")))
+
+    def velocity(self, xi):
+        return (xi[:, 0, None] - xi[:, 2, None] * self.ry + self.wx,
+                xi[:, 1, None] + xi[:, 2, None] * self.rx + self.wy)
+
+    def residual(self, xi, eps, jacobian=True):
+        """Balance (n, 3) = (sum Fx, sum Fy, sum r x F) and its Jacobian d/dxi (n, 3, 3)."""
+        vx, vy = self.velocity(xi)
+        out = force_components(self.kf, self.kb, self.kn, self.tx, self.ty, vx, vy, eps[:, None], jacobian)
+        fx, fy = out[:2]
+        rx, ry = self.rx, self.ry
+        g = np.stack((fx.sum(1), fy.sum(1), (rx * fy - ry * fx).sum(1)), axis=-1)
+        if not jacobian:
+            return g, None
+        a, b, c, d = out[2:]
+        e1 = b * rx - a * ry  # dF/dxi = [[a, b, e1], [c, d, e2]]
+        e2 = d * rx - c * ry
+        jac = np.empty((xi.shape[0], 3, 3))
+        for row, (p, q, z) in enumerate(((a, b, e1), (c, d, e2))):
+            jac[:, row, 0], jac[:, row, 1], jac[:, row, 2] = p.sum(1), q.sum(1), z.sum(1)
+        jac[:, 2, 0] = (rx * c - ry * a).sum(1)
+        jac[:, 2, 1] = (rx * d - ry * b).sum(1)
+        jac[:, 2, 2] = (rx * e2 - ry * e1).sum(1)
+        return g, jac
+
+    def merit(self, g):
+        """Relative size of the balance residual (torque measured over the RMS radius)."""
+        return np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2 + (g[:, 2] / self.radius) ** 2) / self.scale
+
+    def weighted(self, mxx, mxy, myy):
+        """Solve sum_k B_k^T M_k (B_k xi + w_k) = 0 for symmetric per-contact weights M_k."""
+        rx, ry, wx, wy = self.rx, self.ry, self.wx, self.wy
+        # M B = [[mxx, mxy, e1], [mxy, myy, e2]]
+        e1 = mxy * rx - mxx * ry
+        e2 = myy * rx - mxy * ry
+        a = np.empty((rx.shape[0], 3, 3))
+        a[:, 0, 0], a[:, 0, 1], a[:, 0, 2] = mxx.sum(1), mxy.sum(1), e1.sum(1)
+        a[:, 1, 1], a[:, 1, 2] = myy.sum(1), e2.sum(1)
+        a[:, 2, 2] = (rx * e2 - ry * e1).sum(1)
+        a[:, 1, 0], a[:, 2, 0], a[:, 2, 1] = a[:, 0, 1], a[:, 0, 2], a[:, 1, 2]
+        rhs = -np.stack(((mxx * wx + mxy * wy).sum(1), (mxy * wx + myy * wy).sum(1),
+                         (e1 * wx + e2 * wy).sum(1)), axis=-1)
+        ridge = 1e-10 * np.abs(np.trace(a, axis1=1, axis2=2)) + 1e-300
+        return _solve3(a, rhs, ridge)
+
+    def viscous(self):
+        kt = 0.5 * (self.kf + self.kb)
+        tx, ty, kn = self.tx, self.ty, self.kn
+        return self.weighted(kt * tx * tx + kn * ty * ty, (kt - kn) * tx * ty, kt * ty * ty + kn * tx * tx)
+
+
+def viscous_solution(r, w, law: ContactLaw) -> np.ndarray:
+    """The linear-drag balance (each contact F = -K v), used as the starting point."""
+    return _Problem.build(r, w, law).viscous()
+
+
+def _newton(p: _Problem, xi, eps, tol, max_iter):
+    g, jac = p.residual(xi, eps)
+    res = p.merit(g)
+    it = 0
+    for it in range(1, max_iter + 1):
+        idx = np.flatnonzero(res > tol)
+        if idx.size == 0:
+            it -= 1
+            break
+        sub, e = p.rows(idx), eps[idx]
+        neg = -jac[idx]  # -J is positive definite for these dissipative laws
+        step = _solve3(neg, g[idx], 1e-10 * np.abs(np.trace(neg, axis1=1, axis2=2)) + 1e-300)
+        t = np.ones(idx.size)
+        new_xi = xi[idx] + step
+        g_new, jac_new = sub.residual(new_xi, e)
+        res_new = sub.merit(g_new)
+        for _ in range(12):  # backtracking: halve the step where the residual grew
+            worse = np.flatnonzero(res_new >= res[idx])
+            if worse.size == 0:
+                break
+            t[worse] *= 0.5
+            trial = xi[idx[worse]] + t[worse, None] * step[worse]
+            g_w, j_w = sub.rows(worse).residual(trial, e[worse])
+            new_xi[worse], g_new[worse], jac_new[worse] = trial, g_w, j_w
+            res_new[worse] = sub.rows(worse).merit(g_w)
+        xi[idx], g[idx], jac[idx], res[idx] = new_xi, g_new, jac_new, res_new
+    return xi, res, it
+
+
+def _irls(p: _Problem, xi, eps, tol, max_iter):
+    res = p.merit(p.residual(xi, eps, jacobian=False)[0])
+    it = 0
+    for it in range(1, max_iter + 1):
+        idx = np.flatnonzero(res > tol)
+        if idx.size == 0:
+            it -= 1
+            break
+        sub, e = p.rows(idx), eps[idx]
+        vx, vy = sub.velocity(xi[idx])
+        c = sub.kn / np.sqrt(vx * vx + vy * vy + e[:, None] ** 2)
+        xi[idx] = sub.weighted(c, np.zeros_like(c), c)
+        res[idx] = sub.merit(sub.residual(xi[idx], e, jacobian=False)[0])
+    return xi, res, it
+
+
+def solve(r: np.ndarray, w: np.ndarray, law: ContactLaw, *, eps_rel: float = 1e-3, tol: float = 1e-9,
+          method: str | None = None, irls_iter: int = 40, newton_iter: int = 60) -> Solution:
+    """Balance every shape of a batch: r, w (n, K, 2) contact positions and shape velocities.
+
+    ``method``: 'irls' or 'newton'; default IRLS for isotropic laws, Newton otherwise.
+    """
+    method = method or ("irls" if law.isotropic else "newton")
+    if method == "irls" and not law.isotropic:
+        raise ValueError("IRLS needs an isotropic law (k_forward = k_backward = k_n)")
+    p = _Problem.build(r, w, law)
+    xi = p.viscous()
+    it = 0
+    for stage in [s for s in EPS_STAGES if s > eps_rel] + [eps_rel]:
+        last = stage == eps_rel
+        stol = tol if last else max(tol, 1e-6)
+        eps = stage * np.where(p.speed > 0, p.speed, 1.0)  # no shape motion: xi = 0 from the start
+        if method == "irls":
+            # IRLS does the work; its linear convergence stalls where contacts stick, so
+            # damped Newton polishes the rows IRLS leaves above tolerance.
+            xi, res, it = _irls(p, xi, eps, stol, irls_iter)
+            if (res > stol).any():
+                xi, res, n_it = _newton(p, xi, eps, stol, newton_iter)
+                it += n_it
+        else:
+            xi, res, it = _newton(p, xi, eps, stol, newton_iter)
+    none = p.contacts == 0
+    xi[none] = 0.0
+    res = np.where(none, 0.0, res)
+    return Solution(xi=xi, converged=res <= tol, residual=res, iterations=it, contacts=p.contacts,
+                    method=f"{method} (eps_rel {eps_rel:g})")
