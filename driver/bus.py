@@ -77,20 +77,36 @@ class Found:
 
 @dataclass(frozen=True)
 class Health:
+    """One servo's vital signs; ``errors`` names the hardware faults it reports."""
+
     id: int
     model: str
     protocol: float
-    voltage_v: float
-    temperature_c: int
-    errors: tuple[str, ...]  # hardware faults reported (status bits / Hardware Error Status)
+    voltage: float  # V
+    temperature: int  # deg C
+    errors: tuple[str, ...]  # from the status error byte / Hardware Error Status register
 
     @property
     def ok(self) -> bool:
         return not self.errors
 
     def as_dict(self) -> dict:
-        return {"id": self.id, "model": self.model, "protocol": self.protocol, "voltage_v": self.voltage_v,
-                "temperature_c": self.temperature_c, "errors": list(self.errors)}
+        return {"id": self.id, "model": self.model, "protocol": self.protocol, "voltage_v": self.voltage,
+                "temperature_c": self.temperature, "errors": list(self.errors)}
+
+
+def compare(specs: Sequence[ServoSpec], found: Sequence[Found], robot: str = "") -> RobotMismatch | None:
+    """What differs between the servos a robot needs and those that answered (None: all there).
+    A servo answering with another model, or only on the other protocol, is mismatched."""
+    missing, mismatched = [], []
+    for spec in specs:
+        there = [f for f in found if f.id == spec.id]
+        if not there:
+            missing.append(spec.id)
+        elif not any(f.model_number == spec.model.model_number and f.protocol == spec.protocol for f in there):
+            what = " / ".join(f"{f.model} (Protocol {f.protocol:.1f})" for f in there)
+            mismatched.append((spec.id, spec.model.name, what))
+    return RobotMismatch(missing, mismatched, robot) if missing or mismatched else None
 
 
 class _Port(PortHandler):
@@ -312,27 +328,25 @@ class Bus:
 
     def verify(self) -> None:
         """Every servo of the robot answers with the model the file says; else RobotMismatch
-        listing every missing and mismatched ID (a servo answering on the other protocol is
-        reported as mismatched, with what it is)."""
-        missing, mismatched = [], []
+        listing every missing and mismatched ID at once (a servo silent on its own protocol is
+        pinged once on the other, so a wrong model there is named)."""
+        found = []
         for spec in self.specs:
-            try:
-                number = self.ping(spec.id)
-            except ServoTimeout:
-                other = [p for p in (1.0, 2.0) if p != spec.protocol]
+            for protocol in (spec.protocol, 3.0 - spec.protocol):
                 try:
-                    number = self.ping(spec.id, other[0], retries=0)
-                    mismatched.append((spec.id, spec.model.name, f"{model_name(number)} (Protocol {other[0]:.1f})"))
-                except ServoTimeout:
-                    missing.append(spec.id)
-                continue
-            except CorruptReply:
-                missing.append(spec.id)
-                continue
-            if number != spec.model.model_number:
-                mismatched.append((spec.id, spec.model.name, model_name(number)))
-        if missing or mismatched:
-            raise RobotMismatch(missing, mismatched, self.robot_name)
+                    number = self.ping(spec.id, protocol, retries=None if protocol == spec.protocol else 0)
+                except (ServoTimeout, CorruptReply):
+                    continue
+                found.append(Found(spec.id, protocol, number))
+                break
+        problem = compare(self.specs, found, self.robot_name)
+        if problem:
+            raise problem
+
+    def set_servos(self, servos) -> None:
+        """Drive another set of servos on the same open port (e.g. what a scan found)."""
+        self.specs = _servo_specs(servos)
+        self.by_id = {s.id: s for s in self.specs}
 
     # ---- streaming set-up -------------------------------------------------------------
     def configure(self, moving_speed: int = 0) -> None:
@@ -439,14 +453,15 @@ class Bus:
         """Present Position (ticks) of each servo; hardware faults raise ServoHardwareError."""
         return self._read_items(self._select(ids), "present_position", "read present_position")
 
-    def read_health(self, ids: Iterable[int] | None = None) -> dict[int, Health]:
-        """Voltage, temperature and hardware faults of each servo (faults reported, not raised)."""
+    def read_health(self, ids: Iterable[int] | None = None) -> list[Health]:
+        """Voltage, temperature and hardware faults per servo, in ``ids`` order (faults are
+        reported in ``Health.errors``, not raised; a silent servo raises ServoTimeout)."""
         specs = self._select(ids)
         names = {s.id: _health_items(s.model) for s in specs}
         blocks = {}
         for items, group in _group(specs, lambda s: names[s.id]).items():
             blocks.update(self._read_blocks(group, items, "read health", False))
-        health = {}
+        health = []
         for spec in specs:
             data, error = blocks[spec.id]
             model = spec.model
@@ -455,8 +470,8 @@ class Bus:
             faults = [n for n in wire.decode_error(spec.protocol, error) if n in wire.HARDWARE_ERRORS1]
             if model.has("hardware_error_status"):
                 faults += wire.decode_fault_bits(model.fault_bits, get("hardware_error_status"))
-            health[spec.id] = Health(spec.id, model.name, spec.protocol, get("present_voltage") / 10.0,
-                                     get("present_temperature"), tuple(dict.fromkeys(faults)))
+            health.append(Health(spec.id, model.name, spec.protocol, get("present_voltage") / 10.0,
+                                 get("present_temperature"), tuple(dict.fromkeys(faults))))
         return health
 
 

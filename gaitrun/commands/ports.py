@@ -1,0 +1,42 @@
+"""`gaitrun ports`: candidate Dynamixel adapters and their FTDI latency timers."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from rich.console import Console
+from rich.table import Table
+
+from driver.ports import latency_advice, list_ports
+
+HELP = "list U2D2 / USB2Dynamixel adapters and check their latency timers"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--all", action="store_true", help="list every serial port, not only Dynamixel adapters")
+    parser.add_argument("--json", action="store_true", help="print a JSON list")
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    ports = list_ports(all_ports=args.all)
+    if args.json:
+        print(json.dumps([p.as_dict() for p in ports]))
+        return 0
+    if not ports:
+        console.print("no U2D2 (0403:6014) or USB2Dynamixel (0403:6001) adapter found"
+                      + ("" if args.all else "; `gaitrun ports --all` lists every serial port"))
+        return 0
+    table = Table(box=None, padding=(0, 1))
+    for col in ("port", "adapter", "usb id", "description", "latency timer"):
+        table.add_column(col)
+    for p in ports:
+        usb = f"{p.vid:04x}:{p.pid:04x}" if p.vid is not None else "–"
+        latency = "–" if p.latency_ms is None else f"{p.latency_ms} ms"
+        table.add_row(p.device, p.adapter or "–", usb, p.description, latency if p.latency_ok else f"[red]{latency}[/]")
+    console.print(table)
+    for p in ports:
+        advice = latency_advice(p.device, p.latency_ms)
+        if advice:
+            console.print(f"[yellow]warning:[/] {advice}", highlight=False, soft_wrap=True)
+    return 0

@@ -1,0 +1,81 @@
+"""`gaitrun virtual-bus ROBOT`: serve a robot's simulated servos on a pty until interrupted."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+
+from rich.console import Console
+
+from driver.virtual import Faults, VirtualBus
+from gaitrun.commands.scan import parse_ids
+from gaitrun.errors import GaitrunError
+
+HELP = "simulate a robot's servos behind a pseudo-terminal (prints `port: PATH`, serves until Ctrl-C)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("robot", metavar="ROBOT", help="shipped robot name (quadruped, hexapod, ...) or a YAML path")
+    add_fault_arguments(parser)
+    parser.add_argument("--link", metavar="PATH", help="also make PATH a symlink to the pty (a stable name)")
+
+
+def add_fault_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("faults")
+    g.add_argument("--silent", type=parse_ids, default=[], metavar="IDS", help="servos that never answer (e.g. 3,7)")
+    g.add_argument("--drop-rate", type=float, default=0.0, metavar="P", help="probability a reply is lost")
+    g.add_argument("--corrupt-rate", type=float, default=0.0, metavar="P", help="probability a reply is corrupted")
+    g.add_argument("--hardware-error", action="append", default=[], metavar="ID:KIND[:AFTER_S]",
+                   help="raise overload / overheating / input_voltage on a servo after AFTER_S s (repeatable)")
+    g.add_argument("--unplug-after", type=float, default=None, metavar="S", help="unplug the adapter after S s")
+    g.add_argument("--seed", type=int, default=0, help="seed of the drop/corrupt RNG")
+
+
+def faults_from_args(args: argparse.Namespace) -> Faults:
+    return Faults(silent_ids=frozenset(args.silent), drop_rate=args.drop_rate, corrupt_rate=args.corrupt_rate,
+                  hardware_errors=tuple(Faults.parse_hardware_error(t) for t in args.hardware_error),
+                  unplug_after_s=args.unplug_after, seed=args.seed)
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    from robots import load_robot
+
+    robot = load_robot(args.robot)
+    faults = faults_from_args(args)
+    missing = [i for i, _, _ in faults.hardware_errors if i not in {j.id for j in robot.joints}]
+    if missing:
+        raise GaitrunError(f"--hardware-error: {robot.name} has no servo with ID {missing[0]}")
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with VirtualBus.from_robot(robot, faults) as vb:
+            if args.link:
+                _link(args.link, vb.port)
+            print(f"port: {vb.port}", flush=True)
+            err = Console(stderr=True)
+            err.print(f"{robot.name}: {len(vb.servos)} servos ("
+                      + ", ".join(f"{s.id}:{s.model.name}" for s in vb.servos) + ")"
+                      + (f"; faults: {'; '.join(faults.describe())}" if faults.any else "")
+                      + "; Ctrl-C stops", highlight=False, soft_wrap=True)
+            while not stop.wait(0.5):
+                pass
+            err.print(f"stopped: {vb.stats['packets']} packets, {vb.stats['replies']} replies", highlight=False)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if args.link and os.path.islink(args.link):
+            os.unlink(args.link)
+    sys.stdout.flush()
+    return 0
+
+
+def _link(path: str, target: str) -> None:
+    if os.path.islink(path):
+        os.unlink(path)
+    try:
+        os.symlink(target, path)
+    except OSError as exc:
+        raise GaitrunError(f"--link {path}: {exc.strerror}") from None
