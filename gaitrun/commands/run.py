@@ -1,0 +1,119 @@
+"""`gaitrun ROBOT --D … --phi …`: stream a gait on the robot (or the virtual bus with --dry-run)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+from pathlib import Path
+
+from rich.console import Console
+from rich.prompt import Confirm
+
+from gaitrun.commands.virtual_bus import add_fault_arguments, faults_from_args
+from gaitrun.errors import GaitrunError
+from gaitrun.experiment import Experiment, RunOptions
+from gaitrun.options import add_gait_arguments, gait_from_args
+
+HELP = "run a gait on the robot: ramp in, stream N cycles at a fixed rate, ramp out, torque off"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_gait_arguments(parser)
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--port", default=None, help="serial port of the adapter (default: the one U2D2/USB2Dynamixel found)")
+    where.add_argument("--dry-run", action="store_true",
+                       help="run everything against simulated servos on a virtual bus (no hardware)")
+    parser.add_argument("--cycles", type=int, default=5, help="gait cycles to stream (default 5)")
+    parser.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="setpoint rate (default 100 Hz)")
+    parser.add_argument("--readback", type=float, default=0.0, metavar="HZ",
+                        help="read present positions at this rate into present.csv (default off)")
+    parser.add_argument("--health", type=float, default=1.0, metavar="HZ",
+                        help="poll voltage, temperature and hardware errors (default 1 Hz; 0 = off)")
+    parser.add_argument("--log-dir", type=Path, default=Path("runs"), help="where run folders go (default runs/)")
+    parser.add_argument("--yes", action="store_true", help="do not ask before enabling torque on real hardware")
+    parser.add_argument("--quiet", action="store_true", help="no live display")
+    parser.add_argument("--max-speed", type=float, default=60.0, metavar="DEG_S",
+                        help="peak joint speed of the ramps (default 60 deg/s)")
+    add_fault_arguments(parser)  # only with --dry-run: faults of the virtual bus
+
+
+def _check(args: argparse.Namespace) -> None:
+    if args.cycles < 1:
+        raise GaitrunError(f"--cycles must be at least 1, got {args.cycles}")
+    if not 1.0 <= args.rate <= 1000.0:
+        raise GaitrunError(f"--rate must be within 1..1000 Hz, got {args.rate:g}")
+    if args.readback < 0 or args.readback > args.rate:
+        raise GaitrunError(f"--readback must be within 0..--rate ({args.rate:g} Hz), got {args.readback:g}")
+    if args.health < 0:
+        raise GaitrunError(f"--health must be 0 or positive, got {args.health:g}")
+    if not args.dry_run and faults_from_args(args).any:
+        raise GaitrunError("fault options (--silent, --drop-rate, ...) simulate faults on the virtual bus: add --dry-run")
+    if args.max_speed <= 0:
+        raise GaitrunError(f"--max-speed must be positive, got {args.max_speed:g}")
+
+
+@contextlib.contextmanager
+def _open_port(robot, args):
+    """The port path: a virtual bus for --dry-run, the given port, or the one adapter found."""
+    if args.dry_run:
+        from driver.virtual import VirtualBus
+
+        with VirtualBus.from_robot(robot, faults=faults_from_args(args)) as vb:
+            yield vb.port
+        return
+    if args.port:
+        yield args.port
+        return
+    yield _the_adapter()
+
+
+def _the_adapter() -> str:
+    """The single U2D2/USB2Dynamixel plugged in; an error listing the candidates otherwise."""
+    from driver.ports import latency_advice, list_ports
+
+    found = list_ports()
+    if len(found) == 1:
+        advice = latency_advice(found[0].device, found[0].latency_ms)
+        if advice:
+            Console(stderr=True).print(f"[yellow]warning:[/] {advice}", highlight=False, soft_wrap=True)
+        return found[0].device
+    others = [p.device for p in list_ports(all_ports=True)]
+    if not found:
+        raise GaitrunError("no U2D2/USB2Dynamixel adapter found; pass --port PATH (serial ports: "
+                           f"{', '.join(others) or 'none'}) or use --dry-run")
+    raise GaitrunError(f"several adapters found ({', '.join(p.device for p in found)}); choose one with --port")
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    _check(args)
+    robot, gait = gait_from_args(args)
+    options = RunOptions(cycles=args.cycles, rate_hz=args.rate, readback_hz=args.readback, health_hz=args.health,
+                         log_dir=args.log_dir, port=args.port, dry_run=args.dry_run, yes=args.yes,
+                         quiet=args.quiet, max_speed_dps=args.max_speed)
+    if gait.clamped:
+        console.print(f"[yellow]warning:[/] setpoints clamped to the limits of {', '.join(gait.clamped)}")
+
+    def confirm(summary: str) -> bool:
+        if not sys.stdin.isatty():
+            raise GaitrunError("real hardware and no terminal to confirm on: pass --yes to run unattended")
+        console.print(summary)
+        return Confirm.ask("Enable torque and start?", console=console, default=False)
+
+    with _open_port(robot, args) as port:
+        if not args.quiet:
+            console.print(f"{robot.name}: D={gait.D:g} phi={gait.phi:g} body={gait.body} "
+                          f"phi_0={gait.phase_offset:+.3f} rad, {args.cycles} cycles at {gait.freq_hz:g} Hz, "
+                          f"{args.rate:g} Hz setpoints on {port}{' (virtual bus)' if args.dry_run else ''}")
+        result = Experiment(robot, gait, options, console, confirm=confirm).run(port)
+    s = result.stats
+    line = (f"{result.stop_reason}: {s.get('count', 0)} ticks, {s.get('overruns', 0)} overruns, "
+            f"lateness p99 {s.get('lateness_ms_p99', 0):.2f} ms; log {result.log_path}")
+    if result.exit_code == 0:
+        if not args.quiet:
+            console.print(f"[green]{line}[/]")
+    else:
+        Console(stderr=True).print(f"[bold red]{'error' if result.exit_code != 130 else 'interrupted'}:[/] "
+                                   f"{result.stop_reason.removeprefix('error: ')} (log {result.log_path})",
+                                   highlight=False, soft_wrap=True)
+    return result.exit_code

@@ -1,0 +1,329 @@
+"""One experiment on the bench: verify, ramp in, stream N gait cycles, ramp out, torque off.
+
+Every exit path (completion, Ctrl-C, SIGTERM, servo fault, unplugged adapter, any exception)
+disables torque where the bus still answers and leaves a complete run log on disk.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import platform
+import signal
+import time
+import traceback
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from rich.console import Console
+
+from driver.bus import Bus
+from driver.errors import AdapterUnplugged, BusError, PortError, ServoHardwareError
+from driver.runlog import RunLog
+from driver.scheduler import Scheduler, StopStreaming
+from gaitrun.display import RunDisplay
+from gaitrun.errors import GaitrunError
+from gaitrun.ramp import ramp_duration, ramp_pose
+from gaits import Gait
+from robots import Robot
+
+TWO_PI = 2 * math.pi
+
+
+class HardStop(BaseException):
+    """Second Ctrl-C: skip the ramp, torque off at once."""
+
+
+@dataclass
+class RunOptions:
+    cycles: int = 5
+    rate_hz: float = 100.0
+    readback_hz: float = 0.0
+    health_hz: float = 1.0
+    log_dir: Path = Path("runs")
+    port: str | None = None
+    dry_run: bool = False
+    yes: bool = False
+    quiet: bool = False
+    max_speed_dps: float = 60.0  # peak joint speed of the ramps
+    ramp_in_min_s: float = 2.0
+    ramp_out_s: float = 1.0  # ramp to neutral after an interrupt
+
+
+@dataclass
+class RunResult:
+    log_path: Path
+    stop_reason: str
+    exit_code: int
+    stats: dict = field(default_factory=dict)
+
+
+def neutral_pose(robot: Robot) -> np.ndarray:
+    """Every joint at 0 deg (feet down, straight back), clipped into its limits."""
+    return np.array([min(max(0.0, j.limits_deg[0]), j.limits_deg[1]) for j in robot.joints])
+
+
+def _versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for dist in ("gaitrun", "dynamixel-sdk", "numpy", "pyserial", "scipy", "rich"):
+        with contextlib.suppress(metadata.PackageNotFoundError):
+            out[dist] = metadata.version(dist)
+    return out
+
+
+class Experiment:
+    """Runs one gait on one robot over an open port; see :meth:`run`."""
+
+    def __init__(self, robot: Robot, gait: Gait, options: RunOptions, console: Console,
+                 confirm: Callable[[str], bool] | None = None, clock: Callable[[], float] = time.monotonic):
+        self.robot, self.gait, self.opt, self.console = robot, gait, options, console
+        self.confirm = confirm
+        self.clock = clock
+        self.ids = [j.id for j in robot.joints]
+        self.lo = np.array([j.limits_deg[0] for j in robot.joints])
+        self.hi = np.array([j.limits_deg[1] for j in robot.joints])
+        self.interrupts = 0
+        self.bus_errors = 0
+        self.read_errors = 0
+        self.scheduler = Scheduler(options.rate_hz, clock=clock)
+        self.display = RunDisplay(console, options.cycles, enabled=not options.quiet)
+        self.log: RunLog | None = None
+        self.current = neutral_pose(robot)  # last commanded pose (deg)
+        self.t_gait0: float | None = None
+        self._next_readback = math.inf
+        self._next_health = math.inf
+        self._read_cost = 0.002
+
+    # -- signals -------------------------------------------------------------------------
+    def _on_signal(self, signum, _frame) -> None:
+        self.interrupts += 1
+        if self.log is not None:
+            self.log.event("signal", signal.Signals(signum).name, count=self.interrupts)
+        if self.interrupts >= 2:
+            raise HardStop
+
+    @contextlib.contextmanager
+    def _signals(self):
+        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    # -- meta ----------------------------------------------------------------------------
+    def _meta(self, port: str) -> dict:
+        return {
+            "robot": self.robot.name, "robot_file": str(self.robot.path), "robot_sha256": self.robot.sha256,
+            "gait": self.gait.describe(), "rate_hz": self.opt.rate_hz, "cycles": self.opt.cycles,
+            "readback_hz": self.opt.readback_hz, "port": port, "dry_run": self.opt.dry_run,
+            "joints": list(self.gait.joint_names), "versions": _versions(),
+        }
+
+    # -- the run -------------------------------------------------------------------------
+    def run(self, port: str) -> RunResult:
+        """Everything from opening ``port`` to torque off; never leaves torque on."""
+        self.log = log = RunLog(self.opt.log_dir, self.robot.name, self._meta(port))
+        stop_reason, code = "completed", 0
+        self.bus = bus = Bus(port, self.robot)
+        with self._signals(), self.display:
+            try:
+                try:
+                    self._session(bus, log)
+                    if self.interrupts:
+                        stop_reason, code = "interrupted", 130
+                except StopStreaming:
+                    stop_reason, code = "interrupted", 130
+                    self._ramp_out_after_interrupt(bus)
+            except (HardStop, KeyboardInterrupt):
+                stop_reason, code = "interrupted", 130
+                log.event("hard_stop", "second interrupt: torque off at once")
+            except ServoHardwareError as err:
+                stop_reason, code = f"error: {err}", 1
+                log.event("fault", str(err), servo=getattr(err, "servo", None))
+            except (AdapterUnplugged, PortError) as err:
+                stop_reason, code = f"error: {err}", 1
+                log.event("port_error", str(err))
+            except GaitrunError as err:
+                stop_reason, code = f"error: {err}", err.exit_code
+                log.event("error", str(err))
+            except Exception as err:  # noqa: BLE001 - a run log must record every ending
+                stop_reason, code = f"error: unexpected {type(err).__name__}: {err}", 1
+                log.event("exception", str(err), traceback=traceback.format_exc())
+            finally:
+                self._torque_off(bus, log)
+                stats = self.scheduler.stats.summary()
+                log.close(stop_reason, ticks=stats, bus_errors=self.bus_errors, read_errors=self.read_errors,
+                          phase_error_ticks=self._phase_error_ticks())
+        return RunResult(log.path, stop_reason, code, stats)
+
+    def _torque_off(self, bus: Bus, log: RunLog) -> None:
+        try:
+            bus.close()  # disables torque first
+            log.event("torque_off", "torque disabled on every servo")
+        except (HardStop, KeyboardInterrupt):
+            with contextlib.suppress(Exception):
+                bus.close()
+        except Exception as err:  # noqa: BLE001 - the bus may be gone (unplugged)
+            log.event("torque_off_failed", str(err))
+
+    def _session(self, bus: Bus, log: RunLog) -> None:
+        opt, gait = self.opt, self.gait
+        self._stage("connect")
+        bus.open()
+        bus.verify()  # raises RobotMismatch listing every missing or mismatched ID: before any torque
+        log.event("verified", f"{len(self.ids)} servos answer with the models of {self.robot.name}")
+        bus.configure()
+        start = self._read_pose(bus, required=True)
+        first = gait.angles(0.0)
+        if not opt.dry_run and not opt.yes:
+            if self.confirm is None or not self.confirm(self._move_summary(start, first)):
+                raise GaitrunError("not confirmed: nothing moved (pass --yes to skip the question)")
+        bus.torque(True)
+        log.event("torque_on", "torque enabled")
+        self.writer = bus.prepare_goal_writer(self.ids)
+        header = ["t", "stage", *gait.columns, "ok"]
+        per_cycle = max(1, int(round(opt.rate_hz / gait.freq_hz)))
+        self.ticks_csv = log.open_ticks(header, flush_every=per_cycle)
+        if opt.readback_hz > 0:
+            self.present_csv = log.open_present(["t", *gait.joint_names], flush_every=max(1, int(opt.readback_hz)))
+            self._next_readback = self.clock()
+        if opt.health_hz > 0:
+            self._next_health = self.clock()
+
+        # ramp in: from the present pose to the gait's first pose
+        t_in = ramp_duration(start, first, opt.max_speed_dps, opt.ramp_in_min_s)
+        self.t_gait0 = self.clock() + t_in  # provisional, for readback times during the ramp
+        self._ramp("ramp_in", start, first, t_in, t_offset=-t_in, phase_c=0.0)
+        # the gait: phase from the time each tick is actually sent
+        self._stage("gait")
+        duration = opt.cycles / gait.freq_hz
+        t0 = self.clock()
+        self.t_gait0 = t0
+        self._ticks_before_gait = self.scheduler.stats.count
+        self.scheduler.run(duration, self._gait_tick, start=t0, idle=self._idle,
+                           should_stop=lambda: self.interrupts > 0)
+        # ramp out to neutral
+        t_out = ramp_duration(self.current, neutral_pose(self.robot), opt.max_speed_dps, 1.0)
+        self._ramp("ramp_out", self.current, neutral_pose(self.robot), t_out, t_offset=duration,
+                   phase_c=self._last_phase)
+
+    def _ramp_out_after_interrupt(self, bus: Bus) -> None:
+        self.log.event("interrupted", "ramping to neutral, then torque off")
+        if not hasattr(self, "writer"):
+            return  # interrupted before torque on: nothing to ramp
+        t_offset = (self.clock() - self.t_gait0) if self.t_gait0 is not None else 0.0
+        self._ramp("ramp_out", self.current, neutral_pose(self.robot), self.opt.ramp_out_s, t_offset=t_offset,
+                   phase_c=getattr(self, "_last_phase", 0.0), interruptible=False)
+
+    # -- ticks ---------------------------------------------------------------------------
+    _last_phase = 0.0
+
+    def _send(self, t: float, stage: str, phase_c: float, angles: np.ndarray) -> None:
+        angles = np.clip(angles, self.lo, self.hi)  # never beyond a joint limit, whatever the source
+        ok = self.writer(self.gait.angles_to_ticks(angles))
+        if not ok:
+            self.bus_errors += 1
+        self.current = angles
+        phase_b = (phase_c + self.gait.phase_offset) % TWO_PI
+        contacts = self.gait.contacts(phase_c)
+        self.ticks_csv.write(f"{t:.6f},{stage},{phase_c:.6f},{phase_b:.6f},"
+                             + ",".join(f"{a:.4f}" for a in angles) + ","
+                             + ",".join("1" if c else "0" for c in contacts) + ("," + ("1" if ok else "0")))
+        st = self.display.state
+        st.ticks += 1
+        st.bus_errors = self.bus_errors
+        self.display.refresh()
+
+    def _gait_tick(self, t: float) -> None:
+        phase_c = (TWO_PI * self.gait.freq_hz * t) % TWO_PI
+        self._last_phase = phase_c
+        self._send(t, "gait", phase_c, self.gait.angles(phase_c))
+        st = self.display.state
+        st.cycles_done = min(self.gait.freq_hz * t, self.opt.cycles)
+        if st.ticks % 25 == 0:
+            stats = self.scheduler.stats
+            st.overruns = stats.overruns
+            recent = np.asarray(stats.lateness[-500:]) * 1e3
+            st.lateness_p99_ms = float(np.percentile(recent, 99)) if recent.size else 0.0
+            st.rate_hz = (stats.count - self._ticks_before_gait) / (t + 1.0 / self.opt.rate_hz)
+
+    def _ramp(self, stage: str, start: np.ndarray, end: np.ndarray, duration: float, *, t_offset: float,
+              phase_c: float, interruptible: bool = True) -> None:
+        self._stage(stage)
+        start = np.clip(start, self.lo, self.hi)
+        sched = Scheduler(self.opt.rate_hz, clock=self.clock)
+        sched.run(duration, lambda t: self._send(t_offset + t, stage, phase_c, ramp_pose(start, end, t, duration)),
+                  idle=self._idle if interruptible else None,
+                  should_stop=(lambda: self.interrupts > 0) if interruptible else (lambda: False))
+
+    def _stage(self, stage: str) -> None:
+        self.display.state.stage = stage
+        self.display.refresh(force=True)
+        if self.log is not None:
+            self.log.event("stage", stage)
+
+    # -- readback and health, in the slack between ticks -------------------------------
+    def _idle(self, budget: float) -> None:
+        """Health (about 1 Hz) and readback, only when the slack before the next tick allows."""
+        if budget < 1.5 * self._read_cost:
+            return
+        now = self.clock()
+        if now >= self._next_health:
+            self._next_health = now + 1.0 / self.opt.health_hz
+            self._poll_health()
+        elif now >= self._next_readback:
+            self._next_readback = now + 1.0 / self.opt.readback_hz
+            pose = self._read_pose(self.bus, required=False)
+            t = now - (self.t_gait0 if self.t_gait0 is not None else now)
+            self.present_csv.write(f"{t:.6f}," + ",".join("nan" if np.isnan(a) else f"{a:.4f}" for a in pose))
+
+    def _read_pose(self, bus: Bus, required: bool) -> np.ndarray:
+        t = self.clock()
+        try:
+            ticks = bus.read_positions(self.ids)
+        except (AdapterUnplugged, ServoHardwareError):
+            raise
+        except BusError as err:
+            if required:
+                raise
+            self.read_errors += 1
+            self.log.event("read_failed", str(err))
+            return np.full(len(self.ids), np.nan)
+        finally:
+            self._read_cost = 0.8 * self._read_cost + 0.2 * (self.clock() - t)
+        return np.array([j.to_deg(ticks[j.id]) for j in self.robot.joints], dtype=float)
+
+    def _poll_health(self) -> None:
+        try:
+            health = self.bus.read_health(self.ids)
+        except (AdapterUnplugged, ServoHardwareError):
+            raise
+        except BusError as err:
+            self.read_errors += 1
+            self.log.event("health_failed", str(err))
+            return
+        faulty = [h for h in health if h.errors]
+        if faulty:
+            h = faulty[0]
+            raise ServoHardwareError(h.id, "health", list(h.errors))
+        hot = max(health, key=lambda h: h.temperature)
+        low = min(health, key=lambda h: h.voltage)
+        self.display.state.hottest = f"{hot.temperature:.0f} °C (id {hot.id})"
+        self.display.state.lowest_voltage = f"{low.voltage:.1f} V (id {low.id})"
+        self.log.event("health", "", hottest_id=hot.id, temperature_c=hot.temperature, lowest_id=low.id,
+                       voltage_v=low.voltage)
+
+    def _phase_error_ticks(self) -> float | None:
+        """How far (in ticks) the last gait tick's phase is from the phase of its deadline."""
+        late = self.scheduler.stats.lateness
+        return float(late[-1] * self.opt.rate_hz) if late else None
+
+    def _move_summary(self, start: np.ndarray, first: np.ndarray) -> str:
+        rows = [f"  {j.name:<12} id {j.id:>3} {j.model:<7} {s:+7.1f} -> {f:+7.1f} deg"
+                for j, s, f in zip(self.robot.joints, start, first)]
+        return (f"About to enable torque on {len(rows)} servos of {self.robot.name} and move them:\n"
+                + "\n".join(rows) + f"\nthen stream {self.opt.cycles} cycles at {self.gait.freq_hz:g} Hz.")

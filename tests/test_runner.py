@@ -1,0 +1,174 @@
+"""The experiment runner end to end on the virtual bus, through the unmodified SDK."""
+
+import csv
+import json
+import math
+import os
+import signal
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rich.console import Console
+
+from driver.virtual import Faults, SimServo, VirtualBus
+from gaitrun.cli import main
+from gaitrun.experiment import Experiment, RunOptions, neutral_pose
+from gaits import make_gait
+from robots import load_robot
+
+
+def read_log(path: Path):
+    meta = json.loads((path / "meta.json").read_text())
+    ticks_file = path / "ticks.csv"
+    rows = list(csv.DictReader(open(ticks_file))) if ticks_file.exists() else []
+    events = [json.loads(line) for line in open(path / "events.jsonl")]
+    return meta, rows, events
+
+
+def run_experiment(tmp_path, robot, gait, vb, **opts):
+    options = RunOptions(log_dir=tmp_path, dry_run=True, quiet=True, ramp_in_min_s=0.3, **opts)
+    return Experiment(robot, gait, options, Console(quiet=True)).run(vb.port)
+
+
+@pytest.mark.parametrize("name", ["quadruped", "hexapod", "myriapod", "sidewinder"])
+def test_dry_run_of_every_shipped_robot(name, tmp_path, capsys):
+    code = main([name, "--dry-run", "--cycles", "1", "--freq", "2", "--rate", "50", "--log-dir", str(tmp_path),
+                 "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    (run_dir,) = tmp_path.iterdir()
+    assert run_dir.name.endswith(f"-{name}")
+    meta, rows, events = read_log(run_dir)
+    assert meta["stop_reason"] == "completed" and meta["dry_run"] is True and meta["robot"] == name
+    assert meta["robot_sha256"] == load_robot(name).sha256 and meta["ticks"]["count"] == 26  # 0.5 s at 50 Hz, both ends
+    assert {r["stage"] for r in rows} == {"ramp_in", "gait", "ramp_out"}
+    assert all(r["ok"] == "1" for r in rows)
+    kinds = [e["kind"] for e in events]
+    assert kinds.index("verified") < kinds.index("torque_on") < kinds.index("torque_off")
+
+
+def test_ticks_equal_the_gait_table_and_torque_ends_off(tmp_path):
+    robot = load_robot("quadruped")
+    gait = make_gait(robot, 0.75, 0.25, body="rule", freq_hz=1.0)
+    with VirtualBus.from_robot(robot) as vb:
+        result = run_experiment(tmp_path, robot, gait, vb, cycles=1, rate_hz=100.0, readback_hz=20.0)
+        assert all(not s.torque_enabled for s in vb.servos)
+        # the last goal each servo received is the neutral pose (0 deg = centre tick here)
+        for j in robot.joints:
+            assert vb.servo(j.id).goal_position == j.to_ticks(neutral_pose(robot)[robot.joints.index(j)])
+    meta, rows, _ = read_log(result.log_path)
+    gait_rows = [r for r in rows if r["stage"] == "gait"]
+    assert len(gait_rows) + meta["ticks"]["overruns"] == 101
+    t = np.array([float(r["t"]) for r in gait_rows])
+    phase = np.array([float(r["phase_c"]) for r in gait_rows])
+    # phase comes from the send time: phase_c = 2 pi f t (mod 2 pi)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (phase - 2 * math.pi * t))), 0, atol=1e-5)
+    angles = np.array([[float(r[n]) for n in gait.joint_names] for r in gait_rows])
+    np.testing.assert_allclose(angles, gait.angles(phase), atol=1e-3)
+    contacts = np.array([[int(r[f"contact.{leg}"]) for leg in gait.leg_names] for r in gait_rows])
+    np.testing.assert_array_equal(contacts, gait.contacts(phase))
+    assert meta["gait"]["D"] == 0.75 and meta["gait"]["phase_offset"] == pytest.approx(-0.75 * math.pi)
+    assert meta["stop_reason"] == "completed" and abs(meta["phase_error_ticks"]) < 1
+    present = list(csv.DictReader(open(result.log_path / "present.csv")))
+    assert len(present) >= 5 and set(present[0]) == {"t", *gait.joint_names}
+
+
+def test_ramps_start_at_present_positions_within_limits_and_speed(tmp_path):
+    robot = load_robot("hexapod")
+    gait = make_gait(robot, 0.5, 0.3, freq_hz=2.0)
+    rng = np.random.default_rng(3)
+    start_deg = {j.id: float(rng.uniform(*j.limits_deg)) for j in robot.joints}
+    # one servo starts beyond its joint limit (moved by hand): the ramp must clip it
+    start_deg[robot.joints[0].id] = robot.joints[0].limits_deg[1] + 20
+    servos = [SimServo(j.id, j.servo, position=int(j.to_ticks(start_deg[j.id]))) for j in robot.joints]
+    with VirtualBus(servos) as vb:
+        result = run_experiment(tmp_path, robot, gait, vb, cycles=1, rate_hz=100.0, max_speed_dps=60.0)
+    _, rows, _ = read_log(result.log_path)
+    ramp = [r for r in rows if r["stage"] == "ramp_in"]
+    first = np.array([float(ramp[0][j.name]) for j in robot.joints])
+    present = np.array([j.to_deg(j.to_ticks(start_deg[j.id])) for j in robot.joints])
+    lo = np.array([j.limits_deg[0] for j in robot.joints])
+    hi = np.array([j.limits_deg[1] for j in robot.joints])
+    np.testing.assert_allclose(first, np.clip(present, lo, hi), atol=1e-3)
+    angles = np.array([[float(r[j.name]) for j in robot.joints] for r in rows])
+    assert np.all(angles >= lo - 1e-9) and np.all(angles <= hi + 1e-9)
+    ramp_a = np.array([[float(r[j.name]) for j in robot.joints] for r in ramp])
+    ramp_t = np.array([float(r["t"]) for r in ramp])
+    speed = np.abs(np.diff(ramp_a, axis=0)) / np.diff(ramp_t)[:, None]
+    assert speed.max() <= 60.0 * 1.05
+    np.testing.assert_allclose(ramp_a[-1], gait.angles(0.0), atol=1e-3)  # it ends on the first pose
+
+
+def test_sigint_mid_run_ramps_out_and_leaves_torque_off(tmp_path):
+    robot = load_robot("myriapod")
+    gait = make_gait(robot, 0.5, 0.1, freq_hz=0.5)
+    with VirtualBus.from_robot(robot) as vb:
+        timer = threading.Timer(1.2, lambda: os.kill(os.getpid(), signal.SIGINT))
+        timer.start()
+        try:
+            result = run_experiment(tmp_path, robot, gait, vb, cycles=10, rate_hz=100.0)
+        finally:
+            timer.cancel()
+        assert all(not s.torque_enabled for s in vb.servos)
+    assert result.exit_code == 130 and result.stop_reason == "interrupted"
+    meta, rows, events = read_log(result.log_path)
+    assert meta["stop_reason"] == "interrupted"
+    assert rows[-1]["stage"] == "ramp_out"
+    final = np.array([float(rows[-1][n]) for n in gait.joint_names])
+    np.testing.assert_allclose(final, neutral_pose(robot), atol=1e-6)
+    out_t = [float(r["t"]) for r in rows if r["stage"] == "ramp_out"]
+    assert out_t[-1] - out_t[0] <= 1.05  # to neutral within about a second
+    kinds = [e["kind"] for e in events]
+    assert "signal" in kinds and kinds.index("signal") < kinds.index("interrupted")
+    assert kinds[-2:] == ["torque_off", "stop"]
+
+
+def test_injected_overload_stops_the_run_naming_the_servo(tmp_path):
+    robot = load_robot("hexapod")
+    gait = make_gait(robot, 0.5, 0.3, freq_hz=1.0)
+    with VirtualBus.from_robot(robot, faults=Faults(hardware_error=(4, "overload", 0.8))) as vb:
+        result = run_experiment(tmp_path, robot, gait, vb, cycles=5, rate_hz=100.0, health_hz=5.0)
+        assert all(not s.torque_enabled for s in vb.servos)
+    assert result.exit_code == 1
+    assert result.stop_reason.startswith("error: servo 4") and "overload" in result.stop_reason
+    meta, rows, events = read_log(result.log_path)
+    assert meta["stop_reason"] == result.stop_reason
+    assert any(e["kind"] == "fault" and e["servo"] == 4 for e in events)
+    assert float(rows[-1]["t"]) < 2.0  # stopped at once, not after 5 cycles
+
+
+def test_unplugged_adapter_ends_with_a_complete_log(tmp_path):
+    robot = load_robot("hexapod")
+    gait = make_gait(robot, 0.5, 0.3, freq_hz=1.0)
+    with VirtualBus.from_robot(robot, faults=Faults(unplug_after_s=1.0)) as vb:
+        result = run_experiment(tmp_path, robot, gait, vb, cycles=5, rate_hz=100.0)
+    assert result.exit_code == 1 and "unplugged" in result.stop_reason
+    meta, rows, events = read_log(result.log_path)
+    assert meta["stop_reason"] == result.stop_reason and "end_time" in meta
+    assert rows and all(set(r) == set(rows[0]) for r in rows)  # every row complete
+    assert events[-1]["kind"] == "stop"
+
+
+def test_missing_ids_are_refused_before_any_torque(tmp_path, capsys):
+    robot = load_robot("myriapod")
+    gait = make_gait(robot, 0.5, 0.1)
+    with VirtualBus.from_robot(robot, faults=Faults(silent_ids={3, 17, 22})) as vb:
+        result = run_experiment(tmp_path, robot, gait, vb, cycles=1)
+        assert all(s.read("torque_enable") == 0 for s in vb.servos)
+        assert all(len(s.goal_log) == 0 for s in vb.servos)  # nothing was ever commanded
+    assert result.exit_code == 1
+    assert "3, 17, 22" in result.stop_reason
+    meta, rows, events = read_log(result.log_path)
+    assert "torque_on" not in [e["kind"] for e in events] and rows == []
+    # and through the CLI: one line, exit 1
+    code = main(["myriapod", "--dry-run", "--silent", "3,17", "--log-dir", str(tmp_path), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 1 and "missing IDs 3, 17" in err and "Traceback" not in err
+
+
+def test_bad_run_arguments(tmp_path, capsys):
+    assert main(["hexapod", "--dry-run", "--cycles", "0"]) == 1
+    assert "--cycles must be at least 1" in capsys.readouterr().err
+    assert main(["hexapod", "--silent", "3"]) == 1
+    assert "add --dry-run" in capsys.readouterr().err
