@@ -138,7 +138,7 @@ class Take:
         if len(found) == 1:
             return found[0]
         if found:
-            kinds = " and ".join(sorted({a.type for a in found}))
+            kinds = " and a ".join(sorted({a.type for a in found}))
             raise TakeError(f"{self.path.name}: {name!r} is a {kinds}; say which type")
         pool = self.of_type(type) if type else self.assets
         have = ", ".join(repr(a.name) for a in pool) or "none"

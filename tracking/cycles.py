@@ -1,0 +1,170 @@
+"""Experiment metrics of a take: per gait cycle displacement in body lengths, drift, yaw change;
+roll and pitch statistics (the paper's Figs. 6 and 7 quantities).
+
+A cycle k spans [start + k/f, start + (k+1)/f]. Its heading is the mean direction of the body's
+forward axis on the floor over the cycle; its displacement (floor X-Z) is split along that
+heading (forward, in body lengths: BL/cycle, method.md) and across it (lateral, + to the left).
+A cycle is dropped, and reported, if a gap left unfilled (see :mod:`tracking.gaps`) touches it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tracking.errors import TakeError
+from tracking.gaps import DEFAULT_MAX_GAP_S, fill_gaps
+from tracking.motive import Asset, Take
+from tracking.orientation import floor_xz, heading_vectors, roll_pitch_yaw, unwrap_deg
+
+
+@dataclass(frozen=True)
+class Cycle:
+    index: int
+    start_s: float
+    end_s: float
+    bl: float  # forward displacement along the cycle's heading / body length
+    lateral_bl: float  # displacement to the left of the heading / body length
+    yaw_deg: float  # yaw change over the cycle (counter-clockwise +)
+    heading_deg: float  # the cycle's mean heading (yaw convention)
+
+
+@dataclass(frozen=True, eq=False)
+class Analysis:
+    rigid_body: str
+    fps: float
+    frames: int
+    body_length_m: float
+    freq_hz: float
+    start_s: float
+    time: np.ndarray  # (N,) s
+    floor: np.ndarray  # (N, 2) position on the floor (Z, X), m, short gaps filled
+    roll_deg: np.ndarray  # (N,)
+    pitch_deg: np.ndarray  # (N,)
+    yaw_deg: np.ndarray  # (N,) unwrapped
+    in_cycles: np.ndarray  # (N,) bool: frame belongs to a kept cycle
+    cycles: tuple[Cycle, ...]
+    dropped: tuple[tuple[int, float, float, str], ...]  # (index, start, end, reason)
+    filled_frames: int
+
+    @property
+    def phase(self) -> np.ndarray:
+        """Gait phase (cycle fraction 0..1) of every frame."""
+        return np.mod((self.time - self.start_s) * self.freq_hz, 1.0)
+
+    def summary(self) -> dict:
+        """Plain data for ``--json`` (keys fixed by the issue; NaN becomes None)."""
+        bl = np.array([c.bl for c in self.cycles])
+        yaw = np.array([c.yaw_deg for c in self.cycles])
+        return {
+            "rigid_body": self.rigid_body,
+            "fps": self.fps,
+            "frames": self.frames,
+            "body_length_m": self.body_length_m,
+            "freq_hz": self.freq_hz,
+            "start_s": self.start_s,
+            "cycles": [{"index": c.index, "start_s": c.start_s, "end_s": c.end_s, "bl": c.bl,
+                        "lateral_bl": c.lateral_bl, "yaw_deg": c.yaw_deg} for c in self.cycles],
+            "dropped_cycles": [{"index": i, "start_s": s, "end_s": e, "reason": r} for i, s, e, r in self.dropped],
+            "bl_per_cycle": {"mean": _num(_mean(bl)), "sd": _num(_sd(bl))},
+            "speed_bl_per_s": _num(_mean(bl) * self.freq_hz),
+            "roll_deg": angle_stats(self.roll_deg[self.in_cycles]),
+            "pitch_deg": angle_stats(self.pitch_deg[self.in_cycles]),
+            "yaw_deg_per_cycle": _num(_mean(yaw)),
+            "filled_frames": self.filled_frames,
+        }
+
+
+def _mean(x: np.ndarray) -> float:
+    return float(np.mean(x)) if len(x) else float("nan")
+
+
+def _sd(x: np.ndarray) -> float:
+    return float(np.std(x, ddof=1)) if len(x) > 1 else float("nan")
+
+
+def _num(x: float) -> float | None:
+    return None if not np.isfinite(x) else float(x)
+
+
+def angle_stats(angle_deg: np.ndarray) -> dict:
+    """mean |angle|, SD (about the mean) and max |angle| of the finite samples, degrees."""
+    a = np.asarray(angle_deg, dtype=float)
+    a = a[np.isfinite(a)]
+    if not a.size:
+        return {"mean_abs": None, "sd": None, "max_abs": None}
+    return {"mean_abs": float(np.mean(np.abs(a))), "sd": float(np.std(a)), "max_abs": float(np.max(np.abs(a)))}
+
+
+def pick_rigid_body(take: Take, name: str | None) -> Asset:
+    """The named rigid body, or the only one in the take."""
+    if name:
+        return take.asset(name, "Rigid Body")
+    bodies = take.rigid_bodies
+    if len(bodies) == 1:
+        return bodies[0]
+    have = ", ".join(repr(b.name) for b in bodies) or "none"
+    raise TakeError(f"{take.path.name}: expected one rigid body or --rigid-body NAME, got {have}")
+
+
+def analyze(take: Take, *, freq_hz: float, body_length_m: float, rigid_body: str | None = None,
+            start_s: float | None = None, forward: str = "+Z", up: str = "+Y",
+            max_gap_s: float = DEFAULT_MAX_GAP_S) -> Analysis:
+    """Per-cycle metrics and orientation series of the robot's rigid body in a take."""
+    if not (freq_hz > 0 and np.isfinite(freq_hz)):
+        raise TakeError(f"gait frequency must be a positive number of Hz, got {freq_hz}")
+    if not (body_length_m > 0 and np.isfinite(body_length_m)):
+        raise TakeError(f"body length must be a positive number of metres, got {body_length_m}")
+    body = pick_rigid_body(take, rigid_body)
+    if body.position is None or body.rotation is None:
+        raise TakeError(f"{take.path.name}: rigid body {body.name!r} has no position and rotation columns")
+    t = take.time
+    track = fill_gaps(t, body.position, body.rotation, max_gap_s)
+    if not track.valid.any():
+        raise TakeError(f"{take.path.name}: rigid body {body.name!r} is missing in every frame")
+    rpy = roll_pitch_yaw(track.rotation, forward, up)
+    yaw = unwrap_deg(rpy[:, 2])
+    floor = floor_xz(track.position)
+    start = float(t[np.argmax(track.valid)]) if start_s is None else float(start_s)
+    period = 1.0 / freq_hz
+    n_cycles = int(np.floor((t[-1] - start) / period + 1e-9))
+    if start < t[0] - 1e-9 or n_cycles < 1:
+        raise TakeError(f"{take.path.name}: no whole gait cycle of {period:g} s between {start:g} s "
+                        f"and the take's end at {t[-1]:g} s")
+    bounds = start + period * np.arange(n_cycles + 1)
+    # frames bracketing each cycle: the one at/before its start to the one at/after its end
+    lo = np.clip(np.searchsorted(t, bounds[:-1] + 1e-9, "right") - 1, 0, len(t) - 1)
+    hi = np.clip(np.searchsorted(t, bounds[1:] - 1e-9, "left"), 0, len(t) - 1)
+    bad = np.concatenate([[0], np.cumsum(~track.valid)])
+    touched = (bad[hi + 1] - bad[lo]) > 0
+
+    ok = track.valid
+    at = lambda series: np.interp(bounds, t[ok], series[ok])  # noqa: E731 - local helper
+    pz, px, yb = at(floor[:, 0]), at(floor[:, 1]), at(yaw)
+    hv = heading_vectors(np.where(ok, yaw, 0.0)) * ok[:, None]
+    csum = np.vstack([np.zeros(2), np.cumsum(hv, axis=0)])
+    inside_lo = np.searchsorted(t, bounds[:-1] - 1e-9, "left")
+    inside_hi = np.searchsorted(t, bounds[1:] - 1e-9, "left")  # frames in [start, end)
+    mean_heading = csum[inside_hi] - csum[inside_lo]
+    heading = np.arctan2(mean_heading[:, 1], mean_heading[:, 0])
+    d = np.column_stack([np.diff(pz), np.diff(px)])
+    fwd = d[:, 0] * np.cos(heading) + d[:, 1] * np.sin(heading)
+    left = -d[:, 0] * np.sin(heading) + d[:, 1] * np.cos(heading)
+
+    cycles, dropped = [], []
+    in_cycles = np.zeros(len(t), dtype=bool)
+    for k in range(n_cycles):
+        if touched[k]:
+            dropped.append((k, float(bounds[k]), float(bounds[k + 1]), "tracking gap"))
+            continue
+        in_cycles[inside_lo[k]:inside_hi[k]] = True
+        cycles.append(Cycle(index=k, start_s=float(bounds[k]), end_s=float(bounds[k + 1]),
+                            bl=float(fwd[k] / body_length_m), lateral_bl=float(left[k] / body_length_m),
+                            yaw_deg=float(yb[k + 1] - yb[k]), heading_deg=float(np.degrees(heading[k]))))
+    return Analysis(
+        rigid_body=body.name, fps=take.fps, frames=take.n_frames, body_length_m=float(body_length_m),
+        freq_hz=float(freq_hz), start_s=start, time=t, floor=floor, roll_deg=rpy[:, 0], pitch_deg=rpy[:, 1],
+        yaw_deg=yaw, in_cycles=in_cycles, cycles=tuple(cycles), dropped=tuple(dropped),
+        filled_frames=int(track.filled.sum()),
+    )
