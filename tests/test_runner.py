@@ -172,3 +172,25 @@ def test_bad_run_arguments(tmp_path, capsys):
     assert "--cycles must be at least 1" in capsys.readouterr().err
     assert main(["hexapod", "--silent", "3"]) == 1
     assert "add --dry-run" in capsys.readouterr().err
+
+
+def test_second_sigint_disables_torque_at_once(tmp_path):
+    robot = load_robot("myriapod")
+    gait = make_gait(robot, 0.5, 0.1, freq_hz=0.5)
+    kill = lambda: os.kill(os.getpid(), signal.SIGINT)  # noqa: E731
+    with VirtualBus.from_robot(robot) as vb:
+        timers = [threading.Timer(1.0, kill), threading.Timer(1.15, kill)]
+        for t in timers:
+            t.start()
+        try:
+            result = run_experiment(tmp_path, robot, gait, vb, cycles=10, rate_hz=100.0)
+        finally:
+            for t in timers:
+                t.cancel()
+        assert all(not s.torque_enabled for s in vb.servos)
+    assert result.exit_code == 130
+    meta, rows, events = read_log(result.log_path)
+    kinds = [e["kind"] for e in events]
+    assert meta["stop_reason"] == "interrupted" and "hard_stop" in kinds
+    ramp_out = [r for r in rows if r["stage"] == "ramp_out"]
+    assert len(ramp_out) < 50  # the 1 s ramp (100 ticks) was cut short
