@@ -1,22 +1,29 @@
 """Ground reaction force laws (paper, Materials and Methods, GRF table), vectorised.
 
 Every model here is rate independent and written in one form: a contact with unit axis t
-(and n = t turned +90 degrees) moving at velocity v feels
+(and n = t turned +90 degrees) has resistance coefficients in newtons, k_t along t (k_forward
+when v.t > 0, k_backward otherwise) and k_n across, and moving at velocity v it feels
 
-    F = -(k_t(v) (v.t) t + k_n (v.n) n) / sqrt(|v|^2 + eps^2)          (regularised)
+    F = -dP/dv,   P(v) = sqrt(k_t^2 (v.t)^2 + k_n^2 (v.n)^2 + k_ref^2 eps^2)      (regularised)
 
-with resistance coefficients in newtons: k_t = k_forward when v.t > 0, k_backward otherwise.
-The models differ in how the coefficients and the axis come about:
+i.e. the force on the elliptic limit set (semi-axes k_t, k_n) that maximises dissipation:
+the set-valued anisotropic dry-friction law of Walker & Leine (Nonlinear Dyn. 2019, the
+paper's reference for anisotropic Coulomb friction), smoothed by eps. Sliding along an axis
+gives |F| = k along that axis; k_t = k_n is isotropic Coulomb friction. Because F is a
+gradient, the balance of a shape minimises the convex total dissipation: it has one solution
+and the solver's Newton steps can be globalised on that objective.
 
-* ``isotropic_coulomb`` (sidewinder): k = mu N, any axis.
+* ``isotropic_coulomb`` (sidewinder): k = mu N.
 * ``anisotropic_coulomb`` (hexapod, myriapod): k_forward = mu_forward N, k_backward =
-  mu_backward N along the heading of the foot's segment (its direction of travel),
-  k_n = mu_lateral N across it (form of Hu, Nirody, Scott & Shelley, PNAS 2009).
+  mu_backward N along the heading of the foot's segment (its direction of travel), k_n =
+  mu_lateral N across it. Two half-ellipses with a common lateral axis: still convex.
 * ``granular_rft`` (quadruped on poppy seeds): Li, Zhang & Goldman 2013 resistive force
   theory. A stance foot is a box (foot_length_m along its travel, foot_width_m across),
   pressed into the grains until the vertical stress on its sole, alpha_z(beta=0,
   gamma=pi/2) |z|, carries its weight share; moving horizontally, its leading vertical faces
-  (beta = pi/2, gamma = 0) and its sole (beta = 0, gamma = 0) resist with alpha_x |z|.
+  (beta = pi/2, gamma = 0) and its sole (beta = 0, gamma = 0) resist with alpha_x |z|. That
+  fixes k_t and k_n (equal for the square 24 mm feet: isotropic); the elliptic form is
+  used between the axes (for RFT an approximation of the projected-area sum).
 
 Normal-load rule (Coulomb models, and the RFT intrusion depth): the weight m g is shared
 equally among the stance contacts of a shape. In a quasi-static balance a common factor on
@@ -84,36 +91,47 @@ class ContactLaw:
         a, b, c, d = out[2:]
         return f, np.stack((np.stack((a, b), -1), np.stack((c, d), -1)), -2)
 
-    def viscous(self) -> np.ndarray:
-        """The linear (viscous) drag matrix K t t^T + K n n^T used to start Newton, (n, K, 2, 2)."""
-        t = self.axis
-        nrm = np.stack((-t[..., 1], t[..., 0]), axis=-1)
-        kt = 0.5 * (self.k_forward + self.k_backward)
-        return kt[..., None, None] * t[..., :, None] * t[..., None, :] \
-            + self.k_n[..., None, None] * nrm[..., :, None] * nrm[..., None, :]
+
+
+def _reference(kf, kb, kn):
+    """The coefficient that scales eps in the regularisation (sign-independent, smooth)."""
+    return np.sqrt(0.25 * (kf * kf + kb * kb) + 0.5 * kn * kn)
+
+
+def dissipation(kf, kb, kn, tx, ty, vx, vy, eps):
+    """P = sqrt(k_t^2 (v.t)^2 + k_n^2 (v.n)^2 + k_ref^2 eps^2) per contact: F = -dP/dv."""
+    vt = vx * tx + vy * ty
+    vn = vy * tx - vx * ty
+    kt = np.where(vt > 0, kf, kb)
+    ref = _reference(kf, kb, kn)
+    return np.sqrt(kt * kt * vt * vt + kn * kn * vn * vn + ref * ref * eps * eps)
 
 
 def force_components(kf, kb, kn, tx, ty, vx, vy, eps, jacobian=True):
     """The force law by components: (fx, fy) and, if asked, dF/dv = [[a, b], [c, d]].
 
-    F = -(k_t (v.t) t + k_n (v.n) n) / s, s = sqrt(|v|^2 + eps^2), n = (-t_y, t_x);
-    dF/dv = -M / s + g v^T / s^3 with M = k_t t t^T + k_n n n^T, g = M v.
+    F = -C v / s with C = k_t^2 t t^T + k_n^2 n n^T, n = (-t_y, t_x), s = sqrt(v^T C v +
+    k_ref^2 eps^2): the gradient of the convex dissipation P (maximum dissipation on an
+    elliptic limit set); dF/dv = -C / s + (C v)(C v)^T / s^3 is symmetric.
     """
     vt = vx * tx + vy * ty
     vn = vy * tx - vx * ty
     kt = np.where(vt > 0, kf, kb)
-    inv = 1.0 / np.sqrt(vx * vx + vy * vy + eps * eps)
-    gx = kt * vt * tx - kn * vn * ty
-    gy = kt * vt * ty + kn * vn * tx
+    kt2, kn2 = kt * kt, kn * kn
+    ref = _reference(kf, kb, kn)
+    s2 = kt2 * vt * vt + kn2 * vn * vn + ref * ref * eps * eps
+    inv = np.where(s2 > 0, 1.0 / np.sqrt(np.where(s2 > 0, s2, 1.0)), 0.0)  # swing contacts: no force
+    gx = kt2 * vt * tx - kn2 * vn * ty  # C v
+    gy = kt2 * vt * ty + kn2 * vn * tx
     fx, fy = -gx * inv, -gy * inv
     if not jacobian:
         return fx, fy
-    mxx = kt * tx * tx + kn * ty * ty
-    mxy = (kt - kn) * tx * ty
-    myy = kt * ty * ty + kn * tx * tx
+    cxx = kt2 * tx * tx + kn2 * ty * ty
+    cxy = (kt2 - kn2) * tx * ty
+    cyy = kt2 * ty * ty + kn2 * tx * tx
     inv3 = inv ** 3
-    return (fx, fy, -mxx * inv + gx * vx * inv3, -mxy * inv + gx * vy * inv3,
-            -mxy * inv + gy * vx * inv3, -myy * inv + gy * vy * inv3)
+    off = -cxy * inv + gx * gy * inv3
+    return fx, fy, -cxx * inv + gx * gx * inv3, off, off, -cyy * inv + gy * gy * inv3
 
 
 def normal_loads(body: Body, stance: np.ndarray) -> np.ndarray:

@@ -19,9 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaits.mechanics.ground import ContactLaw, force_components
+from gaits.mechanics.ground import ContactLaw, dissipation, force_components
 
-EPS_STAGES = (1e-1, 1e-2)  # continuation before the final eps_rel
+EPS_STAGES = (1e-2,)  # continuation before the final eps_rel
+STEP_CAP = 1.0  # Newton steps at most this many times the RMS shape-change speed
 
 
 @dataclass(frozen=True)
@@ -119,10 +120,19 @@ class _Problem:
         ridge = 1e-10 * np.abs(np.trace(a, axis1=1, axis2=2)) + 1e-300
         return _solve3(a, rhs, ridge)
 
+    def objective(self, xi, eps):
+        """Total regularised dissipation sum_k P_k: the balance is its stationary point."""
+        vx, vy = self.velocity(xi)
+        return dissipation(self.kf, self.kb, self.kn, self.tx, self.ty, vx, vy, eps[:, None]).sum(1)
+
+    def weights(self, kt, kn):
+        """Per-contact matrices k_t t t^T + k_n n n^T by components."""
+        tx, ty = self.tx, self.ty
+        return kt * tx * tx + kn * ty * ty, (kt - kn) * tx * ty, kt * ty * ty + kn * tx * tx
+
     def viscous(self):
         kt = 0.5 * (self.kf + self.kb)
-        tx, ty, kn = self.tx, self.ty, self.kn
-        return self.weighted(kt * tx * tx + kn * ty * ty, (kt - kn) * tx * ty, kt * ty * ty + kn * tx * tx)
+        return self.weighted(*self.weights(kt * kt, self.kn * self.kn))
 
 
 def viscous_solution(r, w, law: ContactLaw) -> np.ndarray:
@@ -131,35 +141,64 @@ def viscous_solution(r, w, law: ContactLaw) -> np.ndarray:
 
 
 def _newton(p: _Problem, xi, eps, tol, max_iter):
+    """Damped Newton on the balance G(xi) = 0 = -grad of the convex dissipation.
+
+    -J is the (positive definite) Hessian of the dissipation, so the Newton step descends it;
+    steps are capped at the shape-change speed and halved until the dissipation decreases
+    (Armijo). Rows that cannot decrease it are left as they are (and reported unconverged).
+    """
     g, jac = p.residual(xi, eps)
     res = p.merit(g)
+    obj = p.objective(xi, eps)
+    stuck = np.zeros(res.shape, dtype=bool)
     it = 0
     for it in range(1, max_iter + 1):
-        idx = np.flatnonzero(res > tol)
+        idx = np.flatnonzero((res > tol) & ~stuck)
         if idx.size == 0:
             it -= 1
             break
         sub, e = p.rows(idx), eps[idx]
-        neg = -jac[idx]  # -J is positive definite for these dissipative laws
-        step = _solve3(neg, g[idx], 1e-10 * np.abs(np.trace(neg, axis1=1, axis2=2)) + 1e-300)
+        neg = -jac[idx]
+        step = _solve3(neg, g[idx], 1e-12 * np.abs(np.trace(neg, axis1=1, axis2=2)) + 1e-300)
+        size = np.maximum(np.hypot(step[:, 0], step[:, 1]), np.abs(step[:, 2]) * sub.radius)
+        cap = STEP_CAP * np.maximum(p.speed[idx], 1e-300)
+        step *= np.minimum(1.0, cap / np.maximum(size, 1e-300))[:, None]
+        slope = -np.einsum("ni,ni->n", g[idx], step)  # directional derivative of the dissipation (< 0)
         t = np.ones(idx.size)
-        new_xi = xi[idx] + step
-        g_new, jac_new = sub.residual(new_xi, e)
+        trial = xi[idx] + step
+        o_new = sub.objective(trial, e)
+        g_new, jac_new = sub.residual(trial, e)
         res_new = sub.merit(g_new)
-        for _ in range(12):  # backtracking: halve the step where the residual grew
-            worse = np.flatnonzero(res_new >= res[idx])
-            if worse.size == 0:
+        # A full step is taken if it satisfies Armijo or clearly shrinks the balance residual
+        # (near the minimum the dissipation stops resolving changes: rounding).
+        ok_full = (o_new <= obj[idx] + 1e-4 * slope) | (res_new < 0.5 * res[idx])
+        back = np.flatnonzero(~ok_full)
+        for _ in range(30):  # backtracking (Armijo) on the dissipation
+            if back.size == 0:
                 break
-            t[worse] *= 0.5
-            trial = xi[idx[worse]] + t[worse, None] * step[worse]
-            g_w, j_w = sub.rows(worse).residual(trial, e[worse])
-            new_xi[worse], g_new[worse], jac_new[worse] = trial, g_w, j_w
-            res_new[worse] = sub.rows(worse).merit(g_w)
-        xi[idx], g[idx], jac[idx], res[idx] = new_xi, g_new, jac_new, res_new
+            t[back] *= 0.5
+            trial[back] = xi[idx[back]] + t[back, None] * step[back]
+            o_new[back] = sub.rows(back).objective(trial[back], e[back])
+            back = back[o_new[back] > obj[idx[back]] + 1e-4 * t[back] * slope[back]]
+        redo = np.flatnonzero(~ok_full)
+        if redo.size:
+            g_r, j_r = sub.rows(redo).residual(trial[redo], e[redo])
+            g_new[redo], jac_new[redo], res_new[redo] = g_r, j_r, sub.rows(redo).merit(g_r)
+        keep = (o_new <= obj[idx]) | (res_new < res[idx])
+        stuck[idx[~keep]] = True
+        ok = idx[keep]
+        xi[ok], obj[ok] = trial[keep], o_new[keep]
+        g[ok], jac[ok], res[ok] = g_new[keep], jac_new[keep], res_new[keep]
     return xi, res, it
 
 
-def _irls(p: _Problem, xi, eps, tol, max_iter):
+def _reweighted(p: _Problem, xi, eps, tol, max_iter):
+    """IRLS: xi <- argmin sum (B xi + w)^T (C_k / s_k) (B xi + w), s_k = P_k at the current xi.
+
+    A majorise-minimise step on the convex dissipation (sqrt is concave), so the dissipation
+    never increases; with forward != backward friction C_k follows the current sign, and only
+    improvements are accepted.
+    """
     res = p.merit(p.residual(xi, eps, jacobian=False)[0])
     it = 0
     for it in range(1, max_iter + 1):
@@ -169,14 +208,22 @@ def _irls(p: _Problem, xi, eps, tol, max_iter):
             break
         sub, e = p.rows(idx), eps[idx]
         vx, vy = sub.velocity(xi[idx])
-        c = sub.kn / np.sqrt(vx * vx + vy * vy + e[:, None] ** 2)
-        xi[idx] = sub.weighted(c, np.zeros_like(c), c)
-        res[idx] = sub.merit(sub.residual(xi[idx], e, jacobian=False)[0])
+        pk = dissipation(sub.kf, sub.kb, sub.kn, sub.tx, sub.ty, vx, vy, e[:, None])
+        inv = np.where(pk > 0, 1.0 / np.where(pk > 0, pk, 1.0), 0.0)
+        kt = np.where(vx * sub.tx + vy * sub.ty > 0, sub.kf, sub.kb)
+        trial = sub.weighted(*sub.weights(kt * kt * inv, sub.kn * sub.kn * inv))
+        r_new = sub.merit(sub.residual(trial, e, jacobian=False)[0])
+        if not p.symmetric:
+            better = sub.objective(trial, e) <= sub.objective(xi[idx], e)
+            idx, trial, r_new = idx[better], trial[better], r_new[better]
+            if idx.size == 0:
+                break
+        xi[idx], res[idx] = trial, r_new
     return xi, res, it
 
 
 def solve(r: np.ndarray, w: np.ndarray, law: ContactLaw, *, eps_rel: float = 1e-3, tol: float = 1e-9,
-          method: str | None = None, irls_iter: int = 40, newton_iter: int = 60) -> Solution:
+          method: str | None = None, irls_iter: int = 15, newton_iter: int = 60) -> Solution:
     """Balance every shape of a batch: r, w (n, K, 2) contact positions and shape velocities.
 
     ``method``: 'irls' or 'newton'; default IRLS for isotropic laws, Newton otherwise.
@@ -185,6 +232,7 @@ def solve(r: np.ndarray, w: np.ndarray, law: ContactLaw, *, eps_rel: float = 1e-
     if method == "irls" and not law.isotropic:
         raise ValueError("IRLS needs an isotropic law (k_forward = k_backward = k_n)")
     p = _Problem.build(r, w, law)
+    p.symmetric = bool(np.array_equal(law.k_forward, law.k_backward))
     xi = p.viscous()
     it = 0
     for stage in [s for s in EPS_STAGES if s > eps_rel] + [eps_rel]:
@@ -194,12 +242,16 @@ def solve(r: np.ndarray, w: np.ndarray, law: ContactLaw, *, eps_rel: float = 1e-
         if method == "irls":
             # IRLS does the work; its linear convergence stalls where contacts stick, so
             # damped Newton polishes the rows IRLS leaves above tolerance.
-            xi, res, it = _irls(p, xi, eps, stol, irls_iter)
+            xi, res, it = _reweighted(p, xi, eps, stol, irls_iter)
             if (res > stol).any():
                 xi, res, n_it = _newton(p, xi, eps, stol, newton_iter)
                 it += n_it
         else:
             xi, res, it = _newton(p, xi, eps, stol, newton_iter)
+            if (res > stol).any():  # stalled rows: reweighted iterations, then Newton again
+                xi, res, n_it = _reweighted(p, xi, eps, stol, irls_iter)
+                xi, res, m_it = _newton(p, xi, eps, stol, newton_iter)
+                it += n_it + m_it
     none = p.contacts == 0
     xi[none] = 0.0
     res = np.where(none, 0.0, res)
