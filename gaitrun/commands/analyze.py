@@ -1,0 +1,151 @@
+"""`gaitrun analyze TAKE.csv --robot ROBOT`: per-cycle BL, drift, yaw; roll and pitch statistics."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from rich.console import Console
+from rich.table import Table
+
+from robots import load_robot
+from tracking.cycles import Analysis, analyze
+from tracking.gaps import DEFAULT_MAX_GAP_S
+from tracking.motive import Take, read_take
+from tracking.runmeta import gait_value, read_meta
+
+HELP = "per-cycle displacement (BL/cycle), drift, yaw and roll/pitch of a robot in a Motive take"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("take", metavar="TAKE.csv", help="Motive CSV export")
+    parser.add_argument("--robot", required=True, metavar="ROBOT",
+                        help="shipped robot name or YAML path (body length, rigid body, axes)")
+    parser.add_argument("--rigid-body", default=None, metavar="NAME",
+                        help="the robot's rigid body (default: the robot file's, or the take's only one)")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--freq", type=float, default=None, metavar="HZ", help="gait frequency")
+    source.add_argument("--run", default=None, metavar="DIR",
+                        help="run-log folder of the experiment: frequency (and gait, for the plot's model line)")
+    parser.add_argument("--start", type=float, default=None, metavar="S",
+                        help="time of the first cycle's start in the take (default: first valid frame)")
+    parser.add_argument("--body-length", type=float, default=None, metavar="M",
+                        help="body length in metres (default: the robot file's)")
+    parser.add_argument("--forward-axis", default=None, metavar="AXIS",
+                        help="rigid body's forward axis, e.g. +Z (default: the robot file's)")
+    parser.add_argument("--up-axis", default=None, metavar="AXIS", help="rigid body's up axis (default: robot file)")
+    parser.add_argument("--max-gap", type=float, default=DEFAULT_MAX_GAP_S, metavar="S",
+                        help=f"longest tracking gap to interpolate, s (default {DEFAULT_MAX_GAP_S:g})")
+    parser.add_argument("--length-units", default=None, metavar="UNITS",
+                        help="units of the file's lengths (m, cm, mm), overriding its Length Units key")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    parser.add_argument("--plot", default=None, metavar="FILE.png", help="write trajectory/displacement/roll/pitch plots")
+
+
+def _rigid_body(take: Take, asked: str | None, robot_default: str | None) -> tuple[str | None, str]:
+    """(name to use or None for 'the only one', note for the user)."""
+    if asked:
+        return asked, ""
+    if robot_default and any(b.name == robot_default for b in take.rigid_bodies):
+        return robot_default, ""
+    if robot_default and len(take.rigid_bodies) == 1:
+        only = take.rigid_bodies[0].name
+        return only, f"the robot file names rigid body {robot_default!r}; using the take's only one, {only!r}"
+    if robot_default:
+        return robot_default, ""  # analyze() reports what the take has
+    return None, ""
+
+
+def _prediction(robot, meta: dict | None, where) -> float | None:
+    """Model BL/cycle of the run's gait, if the mechanics model is available and the gait known."""
+    if meta is None:
+        return None
+    try:
+        from gaits.mechanics.predict import predict
+    except ImportError:
+        return None
+    D, phi = gait_value(meta, "D", where), gait_value(meta, "phi", where)
+    body = meta["gait"].get("body")
+    offset = meta["gait"].get("phase_offset")
+    if body == "none" or offset is None:
+        return predict(robot, D, phi, body="none").bl_per_cycle
+    return predict(robot, D, phi, phase_offset=float(offset)).bl_per_cycle
+
+
+def _table(a: Analysis, console: Console) -> None:
+    t = Table(title=f"{a.rigid_body}: cycles of {1 / a.freq_hz:g} s from {a.start_s:.3f} s", box=None, padding=(0, 1))
+    for col in ("cycle", "start (s)", "end (s)", "BL", "lateral (BL)", "yaw (deg)"):
+        t.add_column(col, justify="right")
+    rows = [(c.index, f"{c.start_s:.3f}", f"{c.end_s:.3f}", f"{c.bl:+.4f}", f"{c.lateral_bl:+.4f}",
+             f"{c.yaw_deg:+.2f}") for c in a.cycles]
+    rows += [(k, f"{s:.3f}", f"{e:.3f}", f"[yellow]dropped: {reason}[/]", "", "") for k, s, e, reason in a.dropped]
+    for row in sorted(rows):
+        t.add_row(str(row[0]), *row[1:])
+    console.print(t)
+    s = a.summary()
+
+    def pm(d: dict, unit: str = "") -> str:
+        return "n/a" if d["mean"] is None else f"{d['mean']:.4f} ± {d['sd']:.4f}{unit}" if d["sd"] is not None \
+            else f"{d['mean']:.4f}{unit}"
+
+    def angles(d: dict) -> str:
+        return "n/a" if d["mean_abs"] is None else \
+            f"mean |.| {d['mean_abs']:.2f}, SD {d['sd']:.2f}, max |.| {d['max_abs']:.2f} deg"
+
+    summary = Table(title="summary", box=None, show_header=False, padding=(0, 2))
+    summary.add_column(style="bold")
+    summary.add_column()
+    speed = s["speed_bl_per_s"]
+    yaw = s["yaw_deg_per_cycle"]
+    for k, v in [("BL/cycle", pm(s["bl_per_cycle"]) + f"  ({len(a.cycles)} cycles, {len(a.dropped)} dropped)"),
+                 ("speed", "n/a" if speed is None else f"{speed:.4f} BL/s"),
+                 ("roll", angles(s["roll_deg"])), ("pitch", angles(s["pitch_deg"])),
+                 ("yaw drift", "n/a" if yaw is None else f"{yaw:+.2f} deg/cycle"),
+                 ("gaps filled", f"{a.filled_frames} frames"),
+                 ("body length", f"{a.body_length_m:g} m")]:
+        summary.add_row(k, v)
+    console.print(summary)
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    robot = load_robot(args.robot)
+    take = read_take(args.take, length_units=args.length_units)
+    notes = []
+    meta = None
+    if args.run:
+        meta = read_meta(args.run)
+        freq = gait_value(meta, "freq_hz", args.run)
+        notes.append(f"gait frequency {freq:g} Hz from {args.run}/meta.json")
+    elif args.freq is not None:
+        freq = args.freq
+    else:
+        freq = robot.gait.freq_hz
+        notes.append(f"gait frequency {freq:g} Hz from the robot file (--freq or --run set it)")
+    name, note = _rigid_body(take, args.rigid_body, robot.tracking.rigid_body)
+    notes += [note] if note else []
+    if take.meta.length_units_source == "default":
+        notes.append("the take has no Length Units key: read as metres (--length-units sets it)")
+    result = analyze(
+        take, freq_hz=freq, body_length_m=args.body_length or robot.geometry.body_length_m, rigid_body=name,
+        start_s=args.start, forward=args.forward_axis or robot.tracking.forward_axis,
+        up=args.up_axis or robot.tracking.up_axis, max_gap_s=args.max_gap,
+    )
+    if args.plot:
+        from tracking.plots import plot_analysis
+
+        predicted = _prediction(robot, meta, args.run)
+        plot_analysis(result, args.plot, predicted_bl_per_cycle=predicted)
+        if predicted is None:
+            notes.append("plot without the model line (it needs --run with the gait's D and phi)")
+        elif not math.isfinite(predicted):
+            notes.append("the model gave no finite prediction for this gait")
+    if args.json:
+        print(json.dumps(result.summary()))
+        return 0
+    _table(result, console)
+    for n in notes:
+        console.print(f"[dim]note: {n}[/]")
+    if args.plot:
+        console.print(f"plot: {args.plot}")
+    return 0

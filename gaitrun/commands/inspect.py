@@ -1,0 +1,68 @@
+"""`gaitrun inspect TAKE.csv`: a Motive take's metadata and assets."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from rich.console import Console
+from rich.table import Table
+
+from tracking.motive import read_take
+
+HELP = "show a Motive CSV take's metadata and assets (type, name, columns, frames present)"
+
+
+def compact_columns(columns: tuple[str, ...]) -> str:
+    """('Rotation X', ..., 'Position Z', 'Marker Quality') -> 'Rotation XYZW, Position XYZ, Marker Quality'."""
+    groups: dict[str, str] = {}
+    for c in columns:
+        comp, _, axis = c.rpartition(" ") if c.rsplit(" ", 1)[-1] in ("X", "Y", "Z", "W") else (c, "", "")
+        groups[comp] = groups.get(comp, "") + axis
+    return ", ".join(f"{k} {v}".strip() for k, v in groups.items())
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("take", metavar="TAKE.csv", help="Motive CSV export")
+    parser.add_argument("--length-units", default=None, metavar="UNITS",
+                        help="units of the file's lengths (m, cm, mm), overriding its Length Units key")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    take = read_take(args.take, length_units=args.length_units)
+    m = take.meta
+    units = m.length_units + {"file": "", "default": " (assumed: the file has no Length Units key; "
+                              "--length-units sets it)", "override": " (--length-units)"}[m.length_units_source]
+    info = {
+        "format version": m.format_version, "take name": m.take_name,
+        "export frame rate": f"{m.export_fps:g} fps" + (f" (captured at {m.capture_fps:g})" if m.capture_fps and
+                                                         m.capture_fps != m.export_fps else ""),
+        "capture start": m.capture_start.isoformat(sep=" ") if m.capture_start else m.raw.get("Capture Start Time", ""),
+        "frames": f"{take.n_frames} (frame {take.frame[0]} to {take.frame[-1]}, "
+                  f"{take.time[0]:.3f} to {take.time[-1]:.3f} s)",
+        "rotation type": m.rotation_type, "length units": units, "coordinate space": m.coordinate_space or "",
+    }
+    if args.json:
+        print(json.dumps({"path": str(take.path), "metadata": dict(m.raw), "frames": take.n_frames,
+                          "fps": take.fps, "length_units": m.length_units,
+                          "length_units_source": m.length_units_source,
+                          "assets": [{"type": a.type, "name": a.name, "id": a.id, "columns": list(a.columns),
+                                      "present": a.fraction_present} for a in take.assets]}))
+        return 0
+    meta = Table(title=str(take.path.name), box=None, show_header=False, padding=(0, 2))
+    meta.add_column(style="bold")
+    meta.add_column()
+    for k, v in info.items():
+        meta.add_row(k, str(v))
+    console.print(meta)
+    if not take.assets:
+        console.print("no assets (only Frame and Time columns)")
+        return 0
+    assets = Table(title="assets", box=None, padding=(0, 1))
+    for col, justify in (("type", "left"), ("name", "left"), ("columns", "left"), ("present", "right")):
+        assets.add_column(col, justify=justify)
+    for a in take.assets:
+        assets.add_row(a.type, a.name, compact_columns(a.columns), f"{100 * a.fraction_present:.1f} %")
+    console.print(assets)
+    return 0
