@@ -1,0 +1,39 @@
+"""`gaitrun heightmap`: the forward height function on the shape torus with the gm gait path."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+
+from gaitrun.commands.predict import add_model_arguments
+from gaitrun.errors import GaitrunError
+from gaits.mechanics.heightmap import heightmap
+from robots import load_robot
+
+HELP = "draw the forward height function on the (phase_c, phase_b) torus with the optimal gait path"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_model_arguments(parser)
+    parser.add_argument("--grid", type=int, default=64, metavar="N", help="N x N torus grid (default 64)")
+    parser.add_argument("--out", type=Path, default=None, metavar="FILE",
+                        help="PNG to write (default: ROBOT_heightmap.png in the current folder)")
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    if not 8 <= args.grid <= 256:
+        raise GaitrunError(f"--grid must be within 8..256, got {args.grid}")
+    robot = load_robot(args.robot)
+    out = args.out or Path(f"{robot.name}_heightmap.png")
+    if out.suffix.lower() != ".png":
+        raise GaitrunError(f"--out must name a .png file, got {out}")
+    if out.parent and not out.parent.exists():
+        raise GaitrunError(f"folder {out.parent} does not exist")
+    info = heightmap(robot, args.D, args.phi, n=args.grid, out=out)
+    console.print(f"wrote {out}")
+    console.print(f"gm phase offset phi_0 = {info['phase_offset']:+.4f} rad, predicted "
+                  f"{info['bl_per_cycle']:.4f} BL/cycle; linearity gap |A dPhi - xi| / |xi|: median "
+                  f"{info['gap']['median']:.3f}, overall {info['gap']['overall']:.3f}")
+    return 0

@@ -1,0 +1,59 @@
+"""`gaitrun map`: the paper's Fig. 5 for one robot over D x Phi_lat (CSV + PNG heat maps)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from gaitrun.errors import GaitrunError
+from gaitrun.options import add_robot_argument
+from gaits.mechanics.maps import D_RANGE, compute_map, plot, write_csv
+from robots import load_robot
+
+HELP = "map static stability and BL/cycle (straight back, GM coordination) over D x Phi_lat"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_robot_argument(parser)
+    parser.add_argument("--grid", type=int, default=21, metavar="N",
+                        help=f"N x N cells: D from {D_RANGE[0]} to {D_RANGE[1]}, Phi_lat = k/N (default 21)")
+    parser.add_argument("--out", type=Path, default=Path("."), metavar="DIR",
+                        help="folder for ROBOT_map.csv and ROBOT_map.png (default: the current folder)")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="K",
+                        help="worker processes (default: all cores)")
+    parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    if not 2 <= args.grid <= 201:
+        raise GaitrunError(f"--grid must be within 2..201, got {args.grid}")
+    if args.jobs < 1:
+        raise GaitrunError(f"--jobs must be at least 1, got {args.jobs}")
+    robot = load_robot(args.robot)
+    out = args.out
+    if out.exists() and not out.is_dir():
+        raise GaitrunError(f"--out {out} is a file, not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TimeElapsedColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=False) as bar:
+        task = bar.add_task(f"{robot.name} {args.grid}x{args.grid}", total=args.grid * args.grid)
+        result = compute_map(robot, n=args.grid, jobs=args.jobs,
+                             progress=lambda done, total: bar.update(task, completed=done))
+    csv_path = out / f"{robot.name}_map.csv"
+    write_csv(result, csv_path)
+    console.print(f"wrote {csv_path}")
+    if not args.no_plot:
+        png = out / f"{robot.name}_map.png"
+        plot(result, png)
+        console.print(f"wrote {png}")
+    cells = args.grid * args.grid
+    bad = int((~result.converged).sum())
+    console.print(f"{cells} cells in {result.seconds:.1f} s with {args.jobs} job(s) "
+                  f"({result.seconds / cells * 1000:.0f} ms per cell)"
+                  + (f"; [yellow]{bad} cells had unconverged balances[/]" if bad else ""))
+    return 0
