@@ -10,6 +10,7 @@ The port has no lock in the SDK; this class serialises its own calls with one.
 
 from __future__ import annotations
 
+import select
 import termios
 import threading
 import warnings
@@ -25,9 +26,12 @@ from driver import protocol as wire
 from driver.errors import (AdapterUnplugged, BusError, CorruptReply, PortError, RobotMismatch, ServoCommandError,
                            ServoError, ServoHardwareError, ServoTimeout)
 from driver.models import MODELS_BY_NUMBER, ServoModel, get_model, model_name
-from driver.ports import latency_advice, latency_timer
+from driver.ports import is_pty, latency_advice, latency_timer
 
 SDK_LATENCY_MS = 16.0  # dynamixel_sdk.port_handler.LATENCY_TIMER
+# A pty (the virtual bus) has no latency timer, but its server is a thread or process on a
+# shared machine: scheduling hiccups of 30+ ms were seen under load, so allow for them.
+PTY_LATENCY_MS = 50.0
 _PORT_ERRORS = (SerialException, OSError, termios.error)
 
 
@@ -110,7 +114,12 @@ def compare(specs: Sequence[ServoSpec], found: Sequence[Found], robot: str = "")
 
 
 class _Port(PortHandler):
-    """PortHandler whose reply timeout uses the adapter's real latency timer, not a fixed 16 ms."""
+    """PortHandler whose reply timeout allows for the adapter's real latency timer (not a fixed
+    16 ms), and whose reads wait in ``select`` instead of spinning: the SDK polls ``readPort``
+    in a busy loop while it waits for a status packet, which burns a core and, in-process with
+    the virtual bus, starves the emulator thread of the GIL."""
+
+    WAIT_S = 0.0005  # longest sleep per empty poll; the SDK's timeout check runs between polls
 
     def __init__(self, name: str, latency_ms: float) -> None:
         super().__init__(name)
@@ -119,6 +128,18 @@ class _Port(PortHandler):
     def setPacketTimeout(self, packet_length):  # noqa: N802 - SDK API
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+
+    def readPort(self, length):  # noqa: N802 - SDK API
+        data = self.ser.read(length)
+        if not data and self._fd is not None:
+            select.select([self._fd], [], [], self.WAIT_S)
+            data = self.ser.read(length)
+        return data
+
+    def setupPort(self, cflag_baud):  # noqa: N802 - SDK API
+        ok = super().setupPort(cflag_baud)
+        self._fd = getattr(self.ser, "fd", None)  # POSIX pyserial; None elsewhere (plain polling)
+        return ok
 
 
 def _servo_specs(servos) -> list[ServoSpec]:
@@ -160,7 +181,9 @@ class Bus:
         advice = latency_advice(self.port_name, measured)
         if advice:
             warnings.warn(advice, LatencyWarning, stacklevel=2)
-        latency = self.latency_ms if self.latency_ms is not None else (measured or SDK_LATENCY_MS)
+        latency = self.latency_ms
+        if latency is None:
+            latency = measured or (PTY_LATENCY_MS if is_pty(self.port_name) else SDK_LATENCY_MS)
         port = _Port(self.port_name, float(latency))
         try:
             port.openPort()
@@ -177,12 +200,13 @@ class Bus:
         return self
 
     def close(self, *, torque_off: bool = True) -> None:
-        """Disable torque on every servo (best effort, one sync write per protocol), then close."""
+        """Disable torque on every servo (one sync write per protocol, read back: best effort,
+        errors are swallowed, a vanished port too), then close the port."""
         if self._port is None:
             return
         try:
             if torque_off and self.specs:
-                self.torque(False, verify=False)
+                self.torque(False)
         except BusError:
             pass
         finally:
@@ -354,9 +378,8 @@ class Bus:
         Time 0, joint mode, angle limits from the robot file, Moving Speed (0 = maximum)."""
         for spec in self.specs:
             model = spec.model
+            self._status_return_level_2(spec)
             self.write(spec.id, "torque_enable", 0)  # XL-320 EEPROM is writable only without torque
-            if self.read(spec.id, "status_return_level") != 2:
-                self.write(spec.id, "status_return_level", 2)
             self.write(spec.id, "return_delay_time", 0)
             for item, value in model.joint_mode.items():
                 if self.read(spec.id, item) != value:
@@ -365,6 +388,21 @@ class Bus:
             self.write(spec.id, "cw_angle_limit", lo)
             self.write(spec.id, "ccw_angle_limit", hi)
             self.write(spec.id, "moving_speed", moving_speed)
+
+    def _status_return_level_2(self, spec: ServoSpec) -> None:
+        """Make the servo acknowledge writes: at level 0/1 it does not, so write without waiting."""
+        try:
+            level = self.read(spec.id, "status_return_level")  # answered from level 1 up
+        except ServoTimeout:
+            level = 0
+        if level == 2:
+            return
+        item = spec.model.item("status_return_level")
+        with self._lock:
+            self._sdk("write status_return_level=2", self._ph[spec.protocol].write1ByteTxOnly, spec.id,
+                      item.address, 2)
+        if self.read(spec.id, "status_return_level") != 2:
+            raise ServoError(spec.id, "write status_return_level=2", "the value did not stick", spec.protocol)
 
     def torque(self, on: bool, ids: Iterable[int] | None = None, *, verify: bool = True) -> None:
         """Torque on/off: one sync write per protocol; ``verify`` reads Torque Enable back."""

@@ -45,6 +45,14 @@ def latency_timer(device: str, sysfs: Path = SYSFS) -> int | None:
         return None
 
 
+def is_pty(device: str) -> bool:
+    """True for a pseudo-terminal slave (/dev/pts/N: Unix98 pty majors 136-143), e.g. the virtual bus."""
+    try:
+        return 136 <= os.major(os.stat(device).st_rdev) <= 143
+    except (OSError, AttributeError):
+        return False
+
+
 def latency_advice(device: str, latency_ms: int | None) -> str | None:
     """The command that sets the latency timer to 1 ms, when it is higher; else None."""
     if latency_ms is None or latency_ms <= 1:

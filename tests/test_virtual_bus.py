@@ -24,8 +24,17 @@ MIXED = [(1, "XL-320"), (2, "XL-320"), (3, "XL-320"), (7, "AX-12A"), (8, "AX-12A
 P1, P2 = PacketHandler(1.0), PacketHandler(2.0)
 
 
+class PatientPort(PortHandler):
+    """The SDK's PortHandler allowing 50 ms (not 16) of adapter latency per reply: the test
+    machine is shared, and a thread can wait 30+ ms for the CPU. Nothing else differs."""
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 - SDK API
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = self.tx_time_per_byte * packet_length + 2 * 50.0 + 2.0
+
+
 def open_sdk(vb: VirtualBus) -> PortHandler:
-    port = PortHandler(vb.port)
+    port = PatientPort(vb.port)
     assert port.openPort() and port.setBaudRate(1_000_000)
     return port
 
@@ -234,7 +243,7 @@ def test_reg_write_then_broadcast_action(mixed):
 
 def test_reboot_and_id_change(mixed):
     vb, port = mixed
-    P2.write1ByteTxRx(port, 3, 3, 33)  # ID 3 -> 33
+    assert P2.write1ByteTxRx(port, 3, 3, 33) == (COMM_SUCCESS, 0)  # ID 3 -> 33, answered as ID 3
     assert P2.ping(port, 33)[1] == COMM_SUCCESS and P2.ping(port, 3)[1] == COMM_RX_TIMEOUT
     vb.inject_hardware_error(33, "overload")
     assert P2.reboot(port, 33) == (COMM_SUCCESS, wire.ALERT2)  # answered before it reboots

@@ -9,9 +9,12 @@ filter (silent servos, dropped / corrupted replies). Motion is computed lazily f
 
 from __future__ import annotations
 
+import fcntl
 import os
 import random
 import select
+import struct
+import termios
 import threading
 import time
 import tty
@@ -49,6 +52,7 @@ class VirtualBus:
         self.port: str = ""
         self.started_at: float | None = None
         self.unplugged = threading.Event()
+        self._busy = False  # bytes read from the master and not yet executed
         self.stats = {"packets": 0, "bad_packets": 0, "replies": 0, "silenced": 0, "dropped": 0,
                       "corrupted": 0, "bytes_in": 0, "bytes_out": 0}
 
@@ -98,6 +102,20 @@ class VirtualBus:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+    def drain(self, timeout: float = 1.0) -> bool:
+        """Wait until every byte sent so far has been executed (for tests after a sync write,
+        which has no reply to wait for). False if still busy after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self._lock:
+                if self._master < 0:
+                    return True
+                waiting = struct.unpack("i", fcntl.ioctl(self._master, termios.FIONREAD, b"\0" * 4))[0]
+                if not waiting and not self._busy:
+                    return True
+            time.sleep(0.0005)
+        return False
 
     def wait(self) -> None:
         """Serve until :meth:`stop` from another thread (the CLI's signal handler)."""
@@ -171,24 +189,26 @@ class VirtualBus:
                 framer.drop_pending()
                 packets = list(framer.feed(b""))
             else:
-                try:
-                    data = os.read(master, 4096)
-                except OSError:
-                    continue
+                with lock:
+                    try:
+                        data = os.read(master, 4096)
+                    except OSError:
+                        continue
+                    self._busy = True
                 stats["bytes_in"] += len(data)
                 packets = list(framer.feed(data))
-            if not packets:
-                continue
-            now = time.monotonic()
-            with lock:
-                replies = []
-                for packet in packets:
-                    stats["packets"] += 1
-                    if isinstance(packet, wire.BadPacket):
-                        stats["bad_packets"] += 1
-                    replies += handle(packet, now)
-            for servo, status in replies:
-                self._send(servo, status)
+            if packets:
+                now = time.monotonic()
+                with lock:
+                    replies = []
+                    for packet in packets:
+                        stats["packets"] += 1
+                        if isinstance(packet, wire.BadPacket):
+                            stats["bad_packets"] += 1
+                        replies += handle(packet, now)
+                for servo, status in replies:
+                    self._send(servo, status)
+            self._busy = False
 
     def _send(self, servo: SimServo, status: bytes) -> None:
         faults, stats = self.faults, self.stats
@@ -204,12 +224,12 @@ class VirtualBus:
         delay = servo.return_delay_s
         if delay:
             time.sleep(delay)
+        stats["replies"] += 1  # counted first: the host may act on the reply before we return
+        stats["bytes_out"] += len(status)
         try:
             os.write(self._master, status)
         except OSError:
-            return
-        stats["replies"] += 1
-        stats["bytes_out"] += len(status)
+            pass
 
     def _idle_until_quit(self) -> None:
         while b"q" not in os.read(self._wake_r, 64):

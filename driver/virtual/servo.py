@@ -286,14 +286,19 @@ class SimServo:
         self.refresh(now)
         return None, bytes(self.mem[address:address + length])
 
-    def reply(self, instruction: int, error: str | None = None, params: bytes = b"") -> bytes | None:
-        """A status packet for an instruction, or None where the Status Return Level says so."""
-        if instruction != PING:
-            level = self.mem[self._addr["status_return_level"][0]]
-            if level == 0 or (level == 1 and instruction != READ):
-                return None
+    def reply(self, instruction: int, error: str | None = None, params: bytes = b"", *,
+              before: tuple[int, int] | None = None) -> bytes | None:
+        """A status packet for an instruction, or None where the Status Return Level says so.
+        ``before`` = (ID, level) when the instruction arrived: a write that changes either is
+        answered as the servo was addressed (under its old ID and level)."""
+        servo_id, level = before or (self.id, self.mem[self._addr["status_return_level"][0]])
+        if instruction != PING and (level == 0 or (level == 1 and instruction != READ)):
+            return None
         code = self._err[error] if error else 0
-        return self._status(self.id, code | self.state_error(), params)
+        return self._status(servo_id, code | self.state_error(), params)
+
+    def _arrival(self) -> tuple[int, int]:
+        return self.id, self.mem[self._addr["status_return_level"][0]]
 
     def ping_params(self) -> bytes:
         if self.protocol == 1.0:
@@ -328,7 +333,8 @@ class SimServo:
                 return self.reply(instruction, "length" if self.protocol == 2.0 else "instruction")
             address, data = split
             if instruction == WRITE:
-                return self.reply(WRITE, self.apply_write(address, data, now))
+                before = self._arrival()
+                return self.reply(WRITE, self.apply_write(address, data, now), before=before)
             plan = _plan(self.model, address, len(data))
             if isinstance(plan, str):
                 return self.reply(REG_WRITE, plan)
@@ -338,12 +344,12 @@ class SimServo:
         if instruction == ACTION:
             if not self._pending:
                 return self.reply(ACTION, "instruction" if self.protocol == 1.0 else None)
-            error = None
+            error, before = None, self._arrival()
             for address, data in self._pending:
                 error = self.apply_write(address, data, now) or error
             self._pending.clear()
             self._set("registered", 0)
-            return self.reply(ACTION, error)
+            return self.reply(ACTION, error, before=before)
         if instruction == RESET:
             keep = {0x01: ("id",), 0x02: ("id", "baud_rate")}.get(params[0] if params else 0xFF, ())
             status = self.reply(RESET)
