@@ -1,0 +1,61 @@
+"""`gaitrun fit FILE --robot ROBOT`: D, Phi_lat and phi_bc estimated from joint-angle trajectories."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from robots import load_robot
+from tracking.fit import Estimate, fit_gait, read_trajectories
+
+HELP = "estimate D, Phi_lat (eq. 3 fits of the shoulders) and phi_bc from joint-angle trajectories"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", metavar="FILE",
+                        help="CSV with a time column t (s) and joint columns in degrees named as in the robot "
+                             "file (a run's present.csv; a run folder means its present.csv)")
+    parser.add_argument("--robot", required=True, metavar="ROBOT", help="shipped robot name or YAML path")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+
+
+def _fmt(e: Estimate, unit: str = "", scale: float = 1.0, digits: int = 4) -> str:
+    if e.value is None:
+        return "n/a"
+    sd = "" if e.sd is None else f" ± {e.sd * scale:.{digits}f}"
+    return f"{e.value * scale:.{digits}f}{sd}{unit}  (n = {e.n})"
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    robot = load_robot(args.robot)
+    path = Path(args.file)
+    if path.is_dir():
+        path = path / "present.csv"
+    t, angles = read_trajectories(path)
+    result = fit_gait(robot, t, angles, where=path.name)
+    if args.json:
+        print(json.dumps(result.as_json()))
+        return 0
+    legs = Table(title=f"{robot.name}: eq. 3 fit per shoulder ({result.freq_hz:.4g} Hz)", box=None, padding=(0, 1))
+    for col in ("joint", "D", "psi0 (rad)", "A (deg)", "residual (deg)"):
+        legs.add_column(col, justify="right")
+    for leg in result.legs:
+        legs.add_row(leg.joint, f"{leg.D:.4f}", f"{leg.psi0:.4f}", f"{leg.amplitude_deg:.2f}", f"{leg.residual_deg:.3f}")
+    console.print(legs)
+    summary = Table(title=f"over legs x {result.cycles} cycles", box=None, show_header=False, padding=(0, 2))
+    summary.add_column(style="bold")
+    summary.add_column()
+    bc = result.phase_bc
+    summary.add_row("D", _fmt(result.D))
+    summary.add_row("Phi_lat", _fmt(result.phi))
+    summary.add_row("phi_bc", _fmt(bc, " rad") + ("" if bc.value is None else f" = {bc.value / math.pi:.4f} pi"))
+    summary.add_row("residual", f"{result.residual_deg:.3f} deg RMS")
+    console.print(summary)
+    if bc.value is None:
+        console.print("[dim]note: no body wave in the data (no body joints, or a straight back): phi_bc n/a[/]")
+    return 0

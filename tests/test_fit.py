@@ -1,0 +1,113 @@
+"""Gait-parameter estimation on trajectories generated from known parameters (the project's own
+gait definition, gaits.make_gait) plus noise."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from gaitrun.cli import main
+from gaits import make_gait
+from robots import load_robot
+from tracking import TakeError
+from tracking.fit import fit_gait, read_trajectories
+
+
+def trajectories(robot_name, D, phi, body="rule", freq=0.8, noise_deg=0.5, seconds=6.0, rate=50.0, seed=0,
+                 phase_offset=None):
+    robot = load_robot(robot_name)
+    gait = make_gait(robot, D, phi, body=None if phase_offset is not None else body, phase_offset=phase_offset,
+                     freq_hz=freq)
+    t = np.arange(0.0, seconds, 1.0 / rate) + 0.013
+    angles = gait.angles(2 * math.pi * freq * t)
+    angles = angles + np.random.default_rng(seed).normal(0.0, noise_deg, angles.shape)
+    return robot, gait, t, {name: angles[:, k] for k, name in enumerate(gait.joint_names)}
+
+
+def circ_diff(a, b):
+    return abs(math.remainder(a - b, 2 * math.pi))
+
+
+@pytest.mark.parametrize("robot_name, D, phi", [
+    ("quadruped", 0.75, 0.25),  # lateral-sequence walk
+    ("quadruped", 0.6, 0.8),
+    ("hexapod", 0.5, 0.3),  # coupled pairs: D = 0.5 only
+    ("myriapod", 0.5, 0.15),
+])
+def test_recovers_known_parameters(robot_name, D, phi):
+    robot, gait, t, angles = trajectories(robot_name, D, phi)
+    res = fit_gait(robot, t, angles)
+    assert res.freq_hz == pytest.approx(0.8, rel=1e-3)
+    assert res.D.value == pytest.approx(D, abs=0.01) and res.D.sd < 0.02
+    assert res.phi.value == pytest.approx(phi, abs=0.01) and res.phi.sd < 0.02
+    # phi_bc = phi_c - phi_b = -phi_0 (method.md); the rule gives (phi + 1/2) pi
+    assert circ_diff(res.phase_bc.value, -gait.phase_offset) < 0.05
+    assert circ_diff(res.phase_bc.value, (phi + 0.5) * math.pi) < 0.05
+    assert res.residual_deg == pytest.approx(0.5, rel=0.15)  # the added noise
+    n_legs = len(robot.joints_of("shoulder"))
+    assert res.D.n == n_legs * res.cycles == n_legs * 4
+
+
+def test_explicit_phase_offset_and_noise_free_residual():
+    robot, gait, t, angles = trajectories("quadruped", 0.65, 0.4, phase_offset=-1.0, noise_deg=0.0)
+    res = fit_gait(robot, t, angles)
+    assert circ_diff(res.phase_bc.value, 1.0) < 1e-3
+    assert res.D.value == pytest.approx(0.65, abs=1e-4) and res.residual_deg < 1e-3
+
+
+def test_straight_back_has_no_body_phase():
+    robot, _, t, angles = trajectories("quadruped", 0.75, 0.25, body="none")
+    res = fit_gait(robot, t, angles)
+    assert res.phase_bc.value is None and res.D.value == pytest.approx(0.75, abs=0.01)
+
+
+def test_errors():
+    robot, _, t, angles = trajectories("quadruped", 0.75, 0.25)
+    del angles["L2.shoulder"]
+    with pytest.raises(TakeError, match="expected shoulder columns L2.shoulder"):
+        fit_gait(robot, t, angles, where="x.csv")
+    with pytest.raises(TakeError, match="no shoulder joints"):
+        fit_gait(load_robot("sidewinder"), t, angles)
+    robot, _, t, angles = trajectories("quadruped", 0.75, 0.25, seconds=0.8)
+    with pytest.raises(TakeError, match="at least one whole gait cycle"):
+        fit_gait(robot, t, angles)
+
+
+def write_csv(path, t, angles, nan_rows=()):
+    rows = ["t," + ",".join(angles)]
+    for k in range(len(t)):
+        vals = ["nan" if k in nan_rows else f"{angles[n][k]:.4f}" for n in angles]
+        rows.append(f"{t[k]:.6f}," + ",".join(vals))
+    path.write_text("\n".join(rows) + "\n")
+
+
+def test_cli_json_on_a_run_folder(tmp_path, capsys):
+    _, gait, t, angles = trajectories("hexapod", 0.5, 0.3)
+    run = tmp_path / "run"
+    run.mkdir()
+    write_csv(run / "present.csv", t, angles, nan_rows={3, 4})  # readback gaps are written as nan
+    t2, read = read_trajectories(run / "present.csv")
+    assert np.isnan(read["P1.shoulder"][3]) and list(read) == list(angles)
+    assert main(["fit", str(run), "--robot", "hexapod", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) >= {"D", "phi", "phase_bc", "residual_deg"}
+    assert set(out["D"]) >= {"value", "sd"}
+    assert out["D"]["value"] == pytest.approx(0.5, abs=0.01)
+    assert out["phi"]["value"] == pytest.approx(0.3, abs=0.01)
+    assert circ_diff(out["phase_bc"]["value"], 0.8 * math.pi) < 0.05
+    assert main(["fit", str(run / "present.csv"), "--robot", "hexapod"]) == 0
+    table = capsys.readouterr().out
+    assert "P3.shoulder" in table and "Phi_lat" in table and "phi_bc" in table
+
+
+def test_cli_bad_files(tmp_path, capsys):
+    p = tmp_path / "a.csv"
+    p.write_text("time,L1.shoulder\n0,1\n")
+    assert main(["fit", str(p), "--robot", "quadruped"]) == 3
+    assert "a.csv line 1: expected a header with a time column 't'" in capsys.readouterr().err
+    p.write_text("t,L1.shoulder\n0,1\n0.1,oops\n")
+    assert main(["fit", str(p), "--robot", "quadruped"]) == 3
+    assert "a.csv line 3, column 2 (L1.shoulder): expected a number, got 'oops'" in capsys.readouterr().err

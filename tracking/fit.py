@@ -1,0 +1,267 @@
+"""Gait parameters from joint-angle trajectories (the paper's animal analysis, for any recording).
+
+Every shoulder trajectory is fitted with the piecewise-sinusoidal eq. 3,
+theta(t) = shoulder_angle(2 pi f t + psi0, D, A) + bias (``gaits.hildebrand.shoulder_angle``),
+first over the whole record (frequency, and the residual), then cycle by cycle with the
+frequency held. From the leg phases psi0:
+
+- D is the fitted duty factor (mean and SD over legs x cycles);
+- Phi_lat from consecutive legs on one side, psi0(i+1) - psi0(i) = 2 pi Phi_lat (method.md:
+  psi_L,i = phi_c + 2 pi (i-1) Phi_lat), circular mean and SD over pairs x cycles;
+- phi_bc = phi_c - phi_b (method.md; = -phi_0): phi_c from the legs (psi_L,i minus its lag,
+  right legs minus pi), phi_b from each body joint's fitted cosine alpha_j = A cos(phi_b -
+  2 pi (j-1) Phi_lat) (eq. 4); circular mean and SD over body joints x cycles, in [0, 2 pi).
+
+Coupled pairs (``P1.shoulder``) report the left leg, so they count as left legs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gaits.hildebrand import shoulder_angle
+from robots.description import Robot
+from tracking.errors import TakeError
+from tracking.fastcsv import BlockError, parse_block
+
+TWO_PI = 2.0 * np.pi
+MIN_SAMPLES_PER_CYCLE = 8
+
+
+@dataclass(frozen=True)
+class LegFit:
+    joint: str
+    side: str  # 'L' or 'R'
+    pair: int
+    D: float
+    psi0: float  # leg phase at t = 0, rad in [0, 2 pi)
+    amplitude_deg: float
+    bias_deg: float
+    freq_hz: float
+    residual_deg: float  # RMS over the record
+
+
+@dataclass(frozen=True)
+class Estimate:
+    value: float | None
+    sd: float | None
+    n: int  # samples the spread is over
+
+    def as_json(self) -> dict:
+        return {"value": self.value, "sd": self.sd, "n": self.n}
+
+
+@dataclass(frozen=True)
+class GaitFit:
+    freq_hz: float
+    D: Estimate
+    phi: Estimate
+    phase_bc: Estimate  # rad, [0, 2 pi)
+    residual_deg: float
+    legs: tuple[LegFit, ...]
+    cycles: int
+
+    def as_json(self) -> dict:
+        return {
+            "D": self.D.as_json(), "phi": self.phi.as_json(), "phase_bc": self.phase_bc.as_json(),
+            "residual_deg": self.residual_deg, "freq_hz": self.freq_hz, "cycles": self.cycles,
+            "legs": {leg.joint: {"D": leg.D, "psi0": leg.psi0, "amplitude_deg": leg.amplitude_deg,
+                                 "residual_deg": leg.residual_deg} for leg in self.legs},
+        }
+
+
+# ---------------------------------------------------------------- reading trajectories
+
+
+def read_trajectories(path: str | Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """A CSV with a time column ``t`` (s) and joint columns (degrees) -> (t, {name: angles})."""
+    path = Path(path)
+    try:
+        text = path.read_bytes()
+    except OSError as err:
+        raise TakeError(f"{path}: cannot read ({err.strerror or err})") from None
+    eol = text.find(b"\n")
+    header = [c.strip() for c in text[: eol if eol >= 0 else len(text)].decode("utf-8", "replace").rstrip("\r").split(",")]
+    if "t" not in header:
+        raise TakeError(f"{path.name} line 1: expected a header with a time column 't', got {','.join(header)[:60]!r}")
+    if eol < 0 or not text[eol + 1:].strip():
+        raise TakeError(f"{path.name} line 2: expected data rows, got the end of the file")
+    try:
+        data = parse_block(text.rstrip(b"\r\n") + b"\n", len(header), start=eol + 1)
+    except BlockError as err:
+        if err.column is None:
+            raise TakeError(f"{path.name} line {err.row + 2}: expected {len(header)} cells as in the header, "
+                            f"got {err.text}") from None
+        raise TakeError(f"{path.name} line {err.row + 2}, column {err.column + 1} ({header[err.column]}): "
+                        f"expected a number, got {err.text!r}") from None
+    t = data[:, header.index("t")]
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise TakeError(f"{path.name}: expected the time column 't' to be increasing numbers")
+    return t, {name: data[:, k] for k, name in enumerate(header) if name != "t"}
+
+
+# ---------------------------------------------------------------- fitting
+
+
+def _circ_mean_sd(angles: np.ndarray) -> tuple[float, float]:
+    """Circular mean (in [0, 2 pi)) and circular SD sqrt(-2 ln R) of angles in rad."""
+    z = np.mean(np.exp(1j * np.asarray(angles)))
+    r = min(abs(z), 1.0)
+    return float(np.mod(np.angle(z), TWO_PI)), float(np.sqrt(-2.0 * np.log(r))) if r > 0 else float("inf")
+
+
+def _dominant_freq(t: np.ndarray, signals: list[np.ndarray]) -> float:
+    """Frequency of the largest common spectral peak (signals resampled on a uniform grid)."""
+    n = max(64, len(t))
+    grid = np.linspace(t[0], t[-1], n)
+    power = 0.0
+    for s in signals:
+        ok = np.isfinite(s)
+        u = np.interp(grid, t[ok], s[ok])
+        power = power + np.abs(np.fft.rfft((u - u.mean()) * np.hanning(n))) ** 2
+    freqs = np.fft.rfftfreq(n, grid[1] - grid[0])
+    k = int(np.argmax(power[1:]) + 1)
+    if 1 <= k < len(power) - 1:  # parabolic refinement of the peak
+        a, b, c = np.log(power[k - 1: k + 2] + 1e-300)
+        k = k + 0.5 * (a - c) / (a - 2 * b + c) if (a - 2 * b + c) != 0 else k
+    return float(k * (freqs[1] - freqs[0]))
+
+
+def _fit_eq3(t, theta, start, free_freq: bool, freq: float):
+    """Least-squares eq. 3 fit; ``start`` = (D, psi0, A, bias[, f]) -> (params, rms)."""
+    from scipy.optimize import least_squares
+
+    def model(p):
+        f = p[4] if free_freq else freq
+        return shoulder_angle(np.mod(TWO_PI * f * t + p[1], TWO_PI), p[0], p[2]) + p[3]
+
+    lo = [0.02, -np.inf, 0.0, -np.inf] + ([0.5 * freq] if free_freq else [])
+    hi = [0.98, np.inf, np.inf, np.inf] + ([2.0 * freq] if free_freq else [])
+    x0 = np.clip(np.asarray(start, dtype=float), np.array(lo) + 1e-9, np.array(hi) - 1e-9)
+    res = least_squares(lambda p: model(p) - theta, x0, bounds=(lo, hi), x_scale="jac")
+    return res.x, float(np.sqrt(np.mean(res.fun ** 2)))
+
+
+def _fit_leg_record(t, theta, freq):
+    """Whole-record fit of one shoulder, from a small grid of starts (eq. 3 is not convex)."""
+    amp = 0.5 * (np.nanmax(theta) - np.nanmin(theta))
+    bias = 0.5 * (np.nanmax(theta) + np.nanmin(theta))
+    falling = np.mean(np.diff(theta) < 0)  # stance sweeps +A -> -A: the falling fraction ~ D
+    best = None
+    for D0 in {round(float(np.clip(falling, 0.1, 0.9)), 3), 0.5}:
+        for psi in np.arange(8) * (TWO_PI / 8):
+            p, rms = _fit_eq3(t, theta, (D0, psi, amp, bias), False, freq)
+            if best is None or rms < best[1]:
+                best = (p, rms)
+    p, rms = _fit_eq3(t, theta, (*best[0], freq), True, freq)  # then free the frequency
+    return p, rms
+
+
+def _body_phase(t, alpha, freq) -> tuple[float, float, float]:
+    """alpha = a cos(2 pi f t) + b sin(2 pi f t) + c -> (beta of A cos(2 pi f t + beta), A, residual SD)."""
+    w = TWO_PI * freq * t
+    m = np.column_stack([np.cos(w), np.sin(w), np.ones_like(t)])
+    coef, *_ = np.linalg.lstsq(m, alpha, rcond=None)
+    a, b, _ = coef
+    return float(np.arctan2(-b, a)), float(np.hypot(a, b)), float(np.std(alpha - m @ coef))
+
+
+def _estimate(values: list[float]) -> Estimate:
+    v = np.asarray(values, dtype=float)
+    if not v.size:
+        return Estimate(None, None, 0)
+    return Estimate(float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else None, int(v.size))
+
+
+def _circular(values: list[float], period: float) -> Estimate:
+    """Circular mean/SD of values with the given period (1 for Phi_lat, 2 pi for phases)."""
+    if not values:
+        return Estimate(None, None, 0)
+    mean, sd = _circ_mean_sd(np.asarray(values) * (TWO_PI / period))
+    return Estimate(mean * period / TWO_PI, sd * period / TWO_PI if len(values) > 1 else None, len(values))
+
+
+def fit_gait(robot: Robot, t: np.ndarray, angles: dict[str, np.ndarray], where: str = "trajectories") -> GaitFit:
+    """Estimate D, Phi_lat and phi_bc of the robot's joint trajectories (see module docstring)."""
+    shoulders = robot.joints_of("shoulder")
+    if not shoulders:
+        raise TakeError(f"{robot.name} has no shoulder joints: D and Phi_lat are fitted from eq. 3 on shoulders")
+    missing = [j.name for j in shoulders if j.name not in angles]
+    if missing:
+        raise TakeError(f"{where}: expected shoulder columns {', '.join(missing)} (robot {robot.name}), "
+                        f"got {', '.join(angles) or 'none'}")
+    t = np.asarray(t, dtype=float)
+    series = {}
+    for j in shoulders:
+        ok = np.isfinite(angles[j.name])
+        if ok.sum() < 2 * MIN_SAMPLES_PER_CYCLE:
+            raise TakeError(f"{where}: column {j.name} has {int(ok.sum())} numbers, too few to fit")
+        series[j.name] = (t[ok], angles[j.name][ok])
+    f0 = _dominant_freq(t, [np.interp(t, *series[j.name]) for j in shoulders])
+    if not (f0 > 0) or f0 * (t[-1] - t[0]) < 1.0:
+        raise TakeError(f"{where}: expected at least one whole gait cycle, got {t[-1] - t[0]:.3g} s at "
+                        f"~{f0:.3g} Hz")
+
+    legs, sq, count = [], 0.0, 0
+    for j in shoulders:
+        tj, th = series[j.name]
+        p, rms = _fit_leg_record(tj, th, f0)
+        legs.append(LegFit(joint=j.name, side="R" if j.side == "R" else "L", pair=j.index, D=float(p[0]),
+                           psi0=float(np.mod(p[1], TWO_PI)), amplitude_deg=float(p[2]), bias_deg=float(p[3]),
+                           freq_hz=float(p[4]), residual_deg=rms))
+        sq += rms ** 2 * len(tj)
+        count += len(tj)
+    freq = float(np.median([leg.freq_hz for leg in legs]))
+
+    # cycle by cycle, frequency held
+    n_cycles = int(np.floor((t[-1] - t[0]) * freq + 1e-9))
+    edges = t[0] + np.arange(n_cycles + 1) / freq
+    per_cycle: list[dict[str, tuple[float, float]]] = []  # cycle -> joint -> (D, psi0)
+    for k in range(n_cycles):
+        fits = {}
+        for leg in legs:
+            tj, th = series[leg.joint]
+            w = (tj >= edges[k]) & (tj < edges[k + 1])
+            if w.sum() >= MIN_SAMPLES_PER_CYCLE:
+                p, _ = _fit_eq3(tj[w], th[w], (leg.D, leg.psi0, leg.amplitude_deg, leg.bias_deg), False, freq)
+                fits[leg.joint] = (float(p[0]), float(p[1]))
+        per_cycle.append(fits)
+    if not any(per_cycle):  # too few samples per cycle: the whole-record fits are the population
+        per_cycle = [{leg.joint: (leg.D, leg.psi0) for leg in legs}]
+
+    D_values = [d for fits in per_cycle for d, _ in fits.values()]
+    by_side = {s: sorted((leg for leg in legs if leg.side == s), key=lambda leg: leg.pair) for s in "LR"}
+    phi_values = []
+    for fits in per_cycle:
+        for side_legs in by_side.values():
+            for a, b in zip(side_legs, side_legs[1:]):
+                if a.joint in fits and b.joint in fits and b.pair == a.pair + 1:
+                    phi_values.append(np.mod((fits[b.joint][1] - fits[a.joint][1]) / TWO_PI, 1.0))
+    phi = _circular(phi_values, 1.0)
+
+    bodies = [j for j in robot.joints_of("body") if j.name in angles]
+    bc_values = []
+    if phi.value is not None:
+        lag = TWO_PI * phi.value
+        for k, fits in enumerate(per_cycle):
+            legs_in = [leg for leg in legs if leg.joint in fits]
+            if not legs_in:
+                continue
+            c0, _ = _circ_mean_sd(np.array([fits[leg.joint][1] - lag * (leg.pair - 1) - np.pi * (leg.side == "R")
+                                            for leg in legs_in]))
+            lo, hi = (edges[k], edges[k + 1]) if n_cycles else (t[0], t[-1] + 1)
+            for j in bodies:
+                alpha = angles[j.name]
+                w = (t >= lo) & (t < hi) & np.isfinite(alpha)
+                if w.sum() < MIN_SAMPLES_PER_CYCLE:
+                    continue
+                beta, amp, noise = _body_phase(t[w], alpha[w], freq)
+                if amp < 3.0 * noise * np.sqrt(2.0 / w.sum()):
+                    continue  # no wave above the noise (a straight back): no body phase
+                phase_b0 = beta + lag * (j.index - 1)
+                bc_values.append(np.mod(c0 - phase_b0, TWO_PI))
+    return GaitFit(freq_hz=freq, D=_estimate(D_values), phi=phi, phase_bc=_circular(bc_values, TWO_PI),
+                   residual_deg=float(np.sqrt(sq / count)), legs=tuple(legs), cycles=n_cycles)
