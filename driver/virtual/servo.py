@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from dataclasses import dataclass
 from typing import Callable
 
 from driver import protocol as wire
@@ -51,7 +52,20 @@ def _plan(model: ServoModel, address: int, length: int):
     return plans[key]
 
 
-def _make_plan(model: ServoModel, address: int, length: int):
+@dataclass(frozen=True, slots=True)
+class _Plan:
+    """What a write of some bytes at some address touches (precomputed once per shape)."""
+
+    items: tuple[tuple[str, Item], ...]
+    exact: bool  # the bytes are exactly one item (the hot path: a goal position)
+    gaps: tuple[int, ...]  # reserved addresses inside, kept at 0
+    eeprom: bool
+    motion: frozenset[str]  # motion items touched
+    goal: bool
+    id: bool
+
+
+def _make_plan(model: ServoModel, address: int, length: int) -> _Plan | str:
     if length <= 0 or address + length > model.table_size:
         return "access"
     owners = _owners(model)
@@ -61,9 +75,11 @@ def _make_plan(model: ServoModel, address: int, length: int):
             seen.setdefault(*owners[a])
     if any(not item.writable for item in seen.values()):
         return "access"
-    gaps = tuple(a for a in range(address, address + length) if owners[a] is None)
-    eeprom = any(item.address < model.eeprom_end for item in seen.values())
-    return tuple(seen.items()), gaps, eeprom, bool(_MOTION_ITEMS.intersection(seen))
+    items = tuple(seen.items())
+    exact = len(items) == 1 and items[0][1].address == address and items[0][1].size == length
+    return _Plan(items, exact, tuple(a for a in range(address, address + length) if owners[a] is None),
+                 any(item.address < model.eeprom_end for item in seen.values()),
+                 _MOTION_ITEMS.intersection(seen), "goal_position" in seen, "id" in seen)
 
 
 class SimServo:
@@ -156,13 +172,17 @@ class SimServo:
         return self.mem[self._addr["return_delay_time"][0]] * 2e-6
 
     # ---- motion -----------------------------------------------------------------------
-    def _load_motion(self) -> None:
-        """Motion parameters from memory (after a write of a motion item, position rebased)."""
+    def _load_motion(self, changed: frozenset[str] = _MOTION_ITEMS) -> None:
+        """Motion parameters from memory after a write of motion items (position rebased)."""
+        if "cw_angle_limit" in changed or "ccw_angle_limit" in changed:
+            lo, hi = self._get("cw_angle_limit"), self._get("ccw_angle_limit")
+            self._limits = (lo, hi) if (lo or hi) and lo <= hi else None  # both 0: wheel mode
+        if "moving_speed" in changed:
+            self._vel = self.model.speed_ticks_per_s(self._get("moving_speed"))
+        if "torque_enable" in changed:
+            self._torque = bool(self._get("torque_enable"))
         goal = self._get("goal_position")
-        lo, hi = self._get("cw_angle_limit"), self._get("ccw_angle_limit")
-        self._target = float(min(max(goal, lo), hi) if (lo or hi) and lo <= hi else goal)
-        self._vel = self.model.speed_ticks_per_s(self._get("moving_speed"))
-        self._torque = bool(self._get("torque_enable"))
+        self._target = float(min(max(goal, self._limits[0]), self._limits[1]) if self._limits else goal)
 
     def _position(self, t: float) -> float:
         if not self._torque:
@@ -242,38 +262,38 @@ class SimServo:
         plan = _plan(self.model, address, len(data))
         if isinstance(plan, str):
             return plan
-        items, gaps, eeprom, motion = plan
         error = None
         if check:
-            if eeprom and self.model.eeprom_needs_torque_off and self._get("torque_enable"):
+            if plan.eeprom and self.model.eeprom_needs_torque_off and self._torque:
                 return "access"
-            for name, item in items:
-                a = item.address
-                raw = bytearray(self.mem[a:a + item.size])
-                for k in range(item.size):
-                    if address <= a + k < address + len(data):
-                        raw[k] = data[a + k - address]
-                value = int.from_bytes(raw, "little")
+            for name, item in plan.items:
+                if plan.exact:
+                    value = int.from_bytes(data, "little")
+                else:  # a partial or multi-item write: the item's bytes after the write
+                    a = item.address
+                    raw = bytearray(self.mem[a:a + item.size])
+                    for k in range(item.size):
+                        if address <= a + k < address + len(data):
+                            raw[k] = data[a + k - address]
+                    value = int.from_bytes(raw, "little")
                 if not item.lo <= value <= item.max_value:
                     return "range"
-                if name == "goal_position" and self.protocol == 1.0:
-                    lo, hi = self._get("cw_angle_limit"), self._get("ccw_angle_limit")
-                    if (lo or hi) and not lo <= value <= hi:
+                if name == "goal_position" and self.protocol == 1.0 and self._limits:
+                    if not self._limits[0] <= value <= self._limits[1]:
                         error = "angle_limit"
-        old_id = self.id
-        if motion:
+        old_id = self.id if plan.id else None
+        if plan.motion:
             self._p0, self._t0 = self._position(now), now
         self.mem[address:address + len(data)] = data
-        for a in gaps:
+        for a in plan.gaps:
             self.mem[a] = 0
-        if motion:
-            if self._shutdown:
+        if plan.motion:
+            if self._shutdown and "torque_enable" in plan.motion:
                 self._set("torque_enable", 0)
-            self._load_motion()
-            a = self._addr["goal_position"][0]
-            if address <= a < address + len(data):
+            self._load_motion(plan.motion)
+            if plan.goal:
                 self.goal_log.append((now, self._get("goal_position")))
-        if self.id != old_id and self.on_id_change:
+        if plan.id and self.id != old_id and self.on_id_change:
             self.on_id_change(self, old_id)
         return error
 
