@@ -1,0 +1,78 @@
+"""`gaitrun predict`, `gaitrun map` and `gaitrun heightmap`."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from gaitrun.cli import main
+from gaits.mechanics.predict import predict
+from robots import load_robot
+
+KEYS = {"robot", "D", "phi", "body", "phase_offset", "bl_per_cycle", "displacement", "stability", "unstable"}
+
+
+def test_predict_json_keys_and_values(capsys):
+    assert main(["predict", "hexapod", "--D", "0.5", "--phi", "0.5", "--body", "none", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert KEYS <= set(out) and set(out["displacement"]) == {"x", "y", "theta"}
+    assert out["phase_offset"] is None and out["body"] == "none" and out["unstable"] is False
+    ref = predict(load_robot("hexapod"), 0.5, 0.5, body="none")
+    assert out["bl_per_cycle"] == pytest.approx(ref.bl_per_cycle)
+    assert out["displacement"]["x"] == pytest.approx(out["bl_per_cycle"])  # legged: travel = forward x
+    assert out["stability"] > 0.9  # alternating tripod
+
+
+def test_predict_rule_and_explicit_offset(capsys):
+    assert main(["predict", "quadruped", "--D", "0.75", "--phi", "0.25", "--body", "rule", "--json"]) == 0
+    rule = json.loads(capsys.readouterr().out)
+    assert rule["phase_offset"] == pytest.approx(-0.75 * 3.141592653589793)
+    assert main(["predict", "quadruped", "--D", "3/4", "--phi", "0.25", "--phase-offset=-0.75pi", "--json"]) == 0
+    given = json.loads(capsys.readouterr().out)
+    assert given["body"] == "offset" and given["bl_per_cycle"] == pytest.approx(rule["bl_per_cycle"])
+
+
+def test_predict_table_output(capsys):
+    assert main(["predict", "hexapod", "--D", "0.5", "--phi", "0.1", "--body", "none"]) == 0
+    text = capsys.readouterr().out
+    assert "BL/cycle" in text and "static stability" in text and "yes" in text  # one side all in swing
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["predict", "hexapod", "--phi", "1.5"], "phase lag"),
+    (["predict", "hexapod", "--D", "0"], "duty factor"),
+    (["predict", "hexapod", "--body", "gm", "--phase-offset", "1.0"], "cannot be combined"),
+    (["map", "hexapod", "--grid", "1"], "--grid"),
+    (["heightmap", "hexapod", "--out", "x.txt"], ".png"),
+])
+def test_bad_input_is_one_line(capsys, argv, message):
+    assert main(argv) == 1
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+
+
+def test_no_traceback_through_a_subprocess():
+    proc = subprocess.run([sys.executable, "-m", "gaitrun", "predict", "nosuchrobot"], capture_output=True, text=True)
+    assert proc.returncode == 1
+    assert "Traceback" not in proc.stderr and "unknown robot" in proc.stderr
+
+
+def test_map_writes_csv_and_png(tmp_path, capsys):
+    assert main(["map", "hexapod", "--grid", "2", "--jobs", "1", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "hexapod_map.csv")))
+    assert list(rows[0]) == ["D", "phi", "stability", "bl_straight", "bl_gm", "phase_offset_gm"]
+    assert len(rows) == 4
+    cell = next(r for r in rows if float(r["D"]) == pytest.approx(0.95) and float(r["phi"]) == 0.5)
+    ref = predict(load_robot("hexapod"), 0.95, 0.5, body="none")
+    assert float(cell["bl_straight"]) == pytest.approx(ref.bl_per_cycle, rel=1e-4)
+    assert float(cell["stability"]) == pytest.approx(ref.stability, abs=1e-6)
+    assert (tmp_path / "hexapod_map.png").stat().st_size > 10_000
+
+
+def test_heightmap_png(tmp_path, capsys):
+    out = tmp_path / "h.png"
+    assert main(["heightmap", "myriapod", "--D", "0.5", "--phi", "0.2", "--grid", "16", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+    assert "phi_0" in capsys.readouterr().out
