@@ -1,21 +1,21 @@
 """Vectorised parsing of a comma-separated block of decimal numbers (Motive's data rows).
 
 Motive writes every value as plain decimal text (``-0.724127``, ``1352``), empty when a value
-is missing. Instead of converting millions of cells one at a time, each cell is read as the two
-little-endian 8-byte words that end it and decoded with SWAR digit arithmetic in numpy (the
-"eight digits at once" trick of fast float parsers). The value is the exact integer mantissa
-(at most 8 integer and 7 fractional digits) over a power of ten, so it is correctly rounded:
-identical to ``float(text)``. Cells this path cannot decode (exponents, ``nan``, more digits)
+is missing. Instead of converting millions of cells one at a time, each cell is read as the
+little-endian 8-byte word that ends it (two words when the integer part does not fit beside
+the fraction) and decoded with SWAR digit arithmetic in numpy (the "eight digits at once"
+trick of fast float parsers). The value is the exact integer mantissa (at most 8 integer and
+7 fractional digits) over a power of ten, so it is correctly rounded: identical to
+``float(text)``. Cells this path cannot decode (exponents, ``nan``, more digits)
 are converted one by one with ``float``, so any number Python reads is accepted.
 
-The block is cut at line ends into pieces of about a megabyte (cache sized), decoded on up
-to two threads (numpy releases the GIL in its loops).
+The block is cut at line ends into pieces of a quarter megabyte, so that the temporaries of
+the word arithmetic stay in cache. (Decoding pieces on two threads did not help on the shared
+2-core machine, see benchmarks/README.md.)
 """
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -35,9 +35,8 @@ _KEEP = np.array([((1 << 64) - 1) ^ ((1 << (8 * (8 - k))) - 1) for k in range(9)
 _FILL = _Z30 & ~_KEEP  # '0' characters where bytes are not kept
 _POW10 = 10.0 ** np.arange(9)
 _POW10_INT = (10 ** np.arange(9)).astype(np.uint64)
-_PAD = 16  # bytes before the data so that every cell has two whole words before its end
+_PAD = 16  # bytes before a piece so that every cell has two whole words before its end
 _PIECE = 1 << 18
-_THREADS = max(1, min(2, os.cpu_count() or 1))
 
 
 @dataclass
@@ -52,6 +51,14 @@ class BlockError(ValueError):
     def __str__(self) -> str:
         where = f"row {self.row}" + ("" if self.column is None else f", column {self.column}")
         return f"{where}: {self.text!r}"
+
+
+def _word_at(words: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """The 8 bytes at each byte ``offset`` as a little-endian word, from aligned words (gathers
+    from a contiguous array are several times faster than from an unaligned byte-strided view)."""
+    q = offset >> 3
+    r = (offset & 7).astype(np.uint64) << _U(3)
+    return (words[q] >> r) | (words[q + 1] << (_U(64) - r))  # a shift by 64 gives 0 in numpy
 
 
 def _eight_digits(v: np.ndarray) -> np.ndarray:
@@ -69,27 +76,39 @@ def _all_digits(v: np.ndarray) -> np.ndarray:
 def _integer_part(words, int_end, n_int):
     """The integer formed by the ``n_int`` (0..8) digits that end at ``int_end``, and a digit check."""
     keep = _ONES << ((8 - n_int) * 8).astype(np.uint64)
-    hi = words[int_end - 8]
+    hi = _word_at(words, int_end - 8)
     hi = (hi & keep) | (_Z30 & ~keep)
     return _eight_digits(hi), _all_digits(hi) & (n_int >= 0) & (n_int <= 8)
 
 
 def _decode_fixed(words, minus, end, length, decimals: int):
     """Cells with exactly ``decimals`` digits after a '.' (Motive's usual layout)."""
-    lo = words[end - 8]
-    dot_ok = ((lo >> _U(8 * (7 - decimals))) & _U(0xFF)) == _U(0x2E)
-    frac = (lo & _KEEP[decimals]) | _FILL[decimals]
-    integer, ok = _integer_part(words, end - (decimals + 1), length - (decimals + 1) - minus)
-    ok &= dot_ok & _all_digits(frac)
-    values = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64) / _POW10[decimals]
-    np.negative(values, out=values, where=minus)
+    lo = _word_at(words, end - 8)  # [..integer digits, '.', fraction digits]
+    ok = ((lo >> _U(8 * (7 - decimals))) & _U(0xFF)) == _U(0x2E)
+    n_int = length - (decimals + 1) - minus
+    room = 7 - decimals  # integer digits that share the last word with the fraction
+    # cells whose integer part fits (metres: one digit): drop the '.', read one word
+    below = _U((1 << (8 * room)) - 1)
+    digits = (lo & ~((below << _U(8)) | _U(0xFF))) | ((lo & below) << _U(8)) | _U(0x30)
+    keep = _ONES << ((8 - decimals - n_int) * 8).astype(np.uint64)
+    digits = (digits & keep) | (_Z30 & ~keep)
+    ok &= _all_digits(digits) & (n_int >= 0) & (decimals + n_int > 0)
+    values = _eight_digits(digits).astype(np.float64)
+    rest = np.flatnonzero(n_int > room)  # longer integer parts: two words
+    if rest.size:
+        frac = (lo[rest] & _KEEP[decimals]) | _FILL[decimals]
+        integer, ok_rest = _integer_part(words, end[rest] - (decimals + 1), n_int[rest])
+        ok[rest] = ok[rest] & ok_rest & _all_digits(frac)
+        values[rest] = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64)
+    values /= _POW10[decimals]  # exact mantissa / exact power of ten: correctly rounded
+    values *= 1.0 - 2.0 * minus
     return values, ok
 
 
 def _decode_any(words, minus, end, length):
     """Cells with 0..7 decimals, each its own (integers included)."""
     n = np.minimum(length, 8)
-    lo = (words[end - 8] & _KEEP[n]) | _FILL[n]
+    lo = (_word_at(words, end - 8) & _KEEP[n]) | _FILL[n]
     x = lo ^ _DOTS  # a '.' becomes a zero byte; locate the lowest zero byte
     z = (x - _K01) & ~x & _K80
     has_dot = z != 0
@@ -99,8 +118,9 @@ def _decode_any(words, minus, end, length):
     int_len = np.where(has_dot, decimals + 1, 0)
     integer, ok = _integer_part(words, end - int_len, length - int_len - minus)
     ok &= _all_digits(frac) & (length - minus > 0)
-    values = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64) / _POW10[decimals]
-    np.negative(values, out=values, where=minus)
+    values = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64)
+    values /= _POW10[decimals]  # exact mantissa / exact power of ten: correctly rounded
+    values *= 1.0 - 2.0 * minus
     return values, ok
 
 
@@ -124,18 +144,22 @@ def _cell_ends(b: np.ndarray, crlf: bool) -> tuple[np.ndarray, int]:
     return ends, eol
 
 
-def _parse_piece(buf: bytes, words, lo: int, hi: int, ncols: int, cols, decimals: int, crlf: bool):
-    """Rows in buf[lo:hi] (whole lines) -> (values, error or None); offsets are into ``buf``."""
+def _parse_piece(piece: memoryview, ncols: int, cols, decimals: int, crlf: bool):
+    """Whole lines -> (values, error or None). The piece is copied behind ``_PAD`` bytes and
+    padded to whole 8-byte words, so every cell can be read as aligned words."""
+    buf = bytearray(b"0" * (_PAD + len(piece) + 16 - len(piece) % 8))
+    buf[_PAD:_PAD + len(piece)] = piece
+    words = np.frombuffer(buf, "<u8")
     b = np.frombuffer(buf, np.uint8)
-    ends, eol = _cell_ends(b[lo:hi], crlf)
-    ends += lo
+    ends, eol = _cell_ends(b[_PAD:_PAD + len(piece)], crlf)
+    ends += _PAD
     at_eol = b[ends] == eol
     counts = np.diff(np.flatnonzero(at_eol), prepend=-1)
     if counts.size == 0 or np.any(counts != ncols):
         row = int(np.flatnonzero(counts != ncols)[0]) if counts.size else 0
         return None, BlockError(row, None, str(int(counts[row]) if counts.size else 0))
     starts = np.empty_like(ends)
-    starts[0] = lo
+    starts[0] = _PAD
     starts[1:] = ends[:-1] + 1
     if crlf:
         starts[1:] += at_eol[:-1]
@@ -147,14 +171,14 @@ def _parse_piece(buf: bytes, words, lo: int, hi: int, ncols: int, cols, decimals
     minus = b[starts] == 45
     values, ok = _decode_fixed(words, minus, ends, length, decimals)
     empty = length == 0
-    values[empty] = np.nan
+    np.copyto(values, np.nan, where=empty)
     ok |= empty
     if not ok.all():
         redo = np.flatnonzero(~ok)
         v2, ok2 = _decode_any(words, minus[redo], ends[redo], length[redo])
         values[redo] = v2
         for i in redo[~ok2]:
-            text = buf[starts[i]:ends[i]].decode("utf-8", "replace")
+            text = bytes(buf[starts[i]:ends[i]]).decode("utf-8", "replace")
             try:
                 values[i] = float(text)
             except ValueError:
@@ -179,17 +203,14 @@ def parse_block(text: bytes, ncols: int, columns: Sequence[int] | None = None, s
     """Rows of ``ncols`` comma-separated cells, ``text[start:]`` -> (rows, ncols) float64.
 
     Empty cells are NaN. ``columns`` limits parsing to those columns (the others stay NaN: e.g.
-    a TimeCode). Lines end in '\n' or '\r\n' (as the first line does). Raises
-    :class:`BlockError` for a row with another number of cells or a cell that is not a number.
-    The text before ``start`` (a file's header) saves a copy: cells are read as words that may
-    begin before their first byte.
+    a TimeCode). Lines end in '\\n' or '\\r\\n' (as the first line does); a missing last line end
+    is supplied. Raises :class:`BlockError` for a row with another number of cells or a cell
+    that is not a number.
     """
     first_eol = text.find(b"\n", start)
     crlf = first_eol > start and text[first_eol - 1:first_eol] == b"\r"
-    if start < _PAD or not text.endswith(b"\n"):
-        text = b"0" * _PAD + text[start:] + (b"" if text.endswith(b"\n") else b"\r\n" if crlf else b"\n")
-        start = _PAD
-    words = np.ndarray(shape=(len(text) - 7,), dtype="<u8", buffer=text, strides=(1,))
+    if not text.endswith(b"\n"):
+        text = text + (b"\r\n" if crlf else b"\n")
     cuts = [start]
     while cuts[-1] < len(text):
         nl = text.find(b"\n", cuts[-1] + _PIECE)
@@ -197,15 +218,9 @@ def parse_block(text: bytes, ncols: int, columns: Sequence[int] | None = None, s
     first_eol = text.find(b"\n", start)
     decimals = _guess_decimals(text[start:first_eol])
     cols = None if columns is None else np.asarray(columns, dtype=np.intp)
+    view = memoryview(text)
 
-    def work(k: int):
-        return _parse_piece(text, words, cuts[k], cuts[k + 1], ncols, cols, decimals, crlf)
-
-    if len(cuts) > 2 and _THREADS > 1:
-        with ThreadPoolExecutor(_THREADS) as pool:
-            results = list(pool.map(work, range(len(cuts) - 1)))
-    else:
-        results = [work(k) for k in range(len(cuts) - 1)]
+    results = [_parse_piece(view[a:b], ncols, cols, decimals, crlf) for a, b in zip(cuts, cuts[1:])]
     for k, (_, err) in enumerate(results):
         if err is not None:
             err.row += text.count(b"\n", start, cuts[k])

@@ -340,7 +340,10 @@ def parse_take(text: bytes, path: str | Path = "take.csv", *, length_units: str 
     scale = LENGTH_UNITS[meta.length_units.lower()][1]
 
     numeric = [c for c in range(ncols) if c != timecode_col]
-    if pos >= len(text) or not text[pos:].strip():
+    last = len(text)
+    while last > pos and text[last - 1:last] in (b" ", b"\t", b"\r", b"\n"):
+        last -= 1
+    if last <= pos:
         raise TakeError(f"{where} line {axis_line + 1}: expected data rows after the header, got the end of the file")
     clean_end = text.endswith(b"\n") and not text.endswith((b"\n\n", b"\n\r\n"))
     body = text if clean_end else text.rstrip(b"\r\n\t ")  # parse_block adds the line end
@@ -381,9 +384,9 @@ def _build_asset(kind: str, name: str, group: dict, header, axis, data: np.ndarr
     extras: dict[str, np.ndarray] = {}
     for comp, by_axis in comps.items():
         if comp == "Position" and set(by_axis) == {"X", "Y", "Z"}:
-            position = data[:, [by_axis[a] for a in "XYZ"]] * scale
+            position = _columns(data, [by_axis[a] for a in "XYZ"], scale)
         elif comp == "Rotation" and set(by_axis) == {"X", "Y", "Z", "W"}:
-            rotation = data[:, [by_axis[a] for a in "XYZW"]]
+            rotation = _columns(data, [by_axis[a] for a in "XYZW"], 1.0)
         elif comp == "Rotation" and set(by_axis) == {"X", "Y", "Z"}:
             rotation = _euler_to_quat(data, by_axis, meta.rotation_type, where, kind, name)
         else:
@@ -393,6 +396,15 @@ def _build_asset(kind: str, name: str, group: dict, header, axis, data: np.ndarr
                 extras[label] = data[:, c] * factor
     return Asset(type=kind, name=name, id=group["id"], parent=group["parent"], columns=columns,
                  position=position, rotation=rotation, extras=MappingProxyType(extras))
+
+
+def _columns(data: np.ndarray, idx: list[int], scale: float) -> np.ndarray:
+    """Columns ``idx`` of the block: a view when they are adjacent and need no scaling."""
+    if idx == list(range(idx[0], idx[0] + len(idx))):
+        block = data[:, idx[0]:idx[0] + len(idx)]
+    else:
+        block = data[:, idx]
+    return block * scale if scale != 1.0 else block
 
 
 def _euler_to_quat(data, by_axis, order: str, where: str, kind: str, name: str) -> np.ndarray:

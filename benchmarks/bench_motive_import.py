@@ -1,0 +1,91 @@
+"""Motive CSV import speed: a 10-minute, 120 fps take (72 000 frames) with 2 rigid bodies and
+20 markers, read with ``tracking.read_take`` and with ``pandas.read_csv`` in the same run.
+
+    python benchmarks/bench_motive_import.py [--frames 72000] [--repeat 5] [--keep FILE]
+
+The take is written once (Motive 1.23 layout, metres, 6 decimals, CRLF, occlusion gaps as
+empty cells). Each reader then runs ``--repeat`` times, alternating, from the page cache;
+the best and median wall times and their ratio are printed. pandas reads only the data block
+(``skiprows`` past the 7 header lines, ``header=None``) into a float array: the least work
+any Motive reader has to do, without the header rows, units, quaternions or assets that
+``read_take`` also builds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from tracking import read_take  # noqa: E402
+from tracking.motive_writer import AssetColumns, write_take  # noqa: E402
+
+
+def make_take(path: Path, frames: int, seed: int = 0) -> Path:
+    """2 rigid bodies (quaternion, position, mean marker error) + 20 markers walking on a floor."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames) / 120.0
+    assets = []
+    for k in range(2):
+        pos = np.column_stack([np.cumsum(rng.normal(0, 1e-3, frames)), 0.05 + 0.01 * np.sin(t),
+                               np.cumsum(rng.normal(0, 1e-3, frames))]) + [k, 0, -1]
+        yaw = np.cumsum(rng.normal(0, 2e-3, frames))
+        quat = np.column_stack([0 * t, np.sin(yaw / 2), 0 * t, np.cos(yaw / 2)])
+        err = np.abs(rng.normal(3e-4, 1e-4, frames))
+        gap = rng.random(frames) < 0.01
+        pos[gap], quat[gap], err[gap] = np.nan, np.nan, np.nan
+        assets.append(AssetColumns("Rigid Body", f"body{k + 1}", pos, quat, {"Mean Marker Error": err}))
+    for m in range(20):
+        pos = assets[m % 2].position + rng.normal(0, 0.05, 3)
+        pos = pos.copy()
+        pos[rng.random(frames) < 0.03] = np.nan
+        assets.append(AssetColumns("Marker", f"body{m % 2 + 1}:Marker{m + 1}", pos))
+    return write_take(path, np.arange(frames), 120.0, assets)
+
+
+def timed(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=72_000)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--keep", type=Path, default=None, help="write the take here instead of a temporary file")
+    args = ap.parse_args()
+    import pandas as pd
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = args.keep or Path(tmp) / "take.csv"
+        t0 = time.perf_counter()
+        make_take(path, args.frames)
+        size = path.stat().st_size
+        print(f"take: {args.frames} frames, {size / 1e6:.1f} MB, written in {time.perf_counter() - t0:.1f} s")
+        take = read_take(path)
+        ref = pd.read_csv(path, skiprows=7, header=None).to_numpy(float)
+        assert take.n_frames == args.frames == len(ref)
+        np.testing.assert_array_equal(take.asset("body1").position, ref[:, 6:9])  # same numbers
+        ours, theirs = [], []
+        for _ in range(args.repeat):
+            ours.append(timed(lambda: read_take(path)))
+            theirs.append(timed(lambda: pd.read_csv(path, skiprows=7, header=None).to_numpy(float)))
+    print(f"assets: {len(take.assets)} ({len(take.rigid_bodies)} rigid bodies, {len(take.markers)} markers), "
+          f"{ref.shape[1]} columns")
+    print(f"{'reader':28s} {'best s':>8s} {'median s':>9s}")
+    print(f"{'tracking.read_take':28s} {min(ours):8.3f} {statistics.median(ours):9.3f}")
+    print(f"{'pandas.read_csv (data only)':28s} {min(theirs):8.3f} {statistics.median(theirs):9.3f}")
+    print(f"ratio read_take / pandas: best {min(ours) / min(theirs):.2f}, "
+          f"median {statistics.median(ours) / statistics.median(theirs):.2f}")
+
+
+if __name__ == "__main__":
+    main()
