@@ -50,10 +50,11 @@ def make_take(path: Path, frames: int, seed: int = 0) -> Path:
     return write_take(path, np.arange(frames), 120.0, assets)
 
 
-def timed(fn) -> float:
-    t = time.perf_counter()
+def timed(fn) -> tuple[float, float]:
+    """(wall, CPU) seconds of one call: CPU time is the steadier figure on a shared machine."""
+    t, c = time.perf_counter(), time.process_time()
     fn()
-    return time.perf_counter() - t
+    return time.perf_counter() - t, time.process_time() - c
 
 
 def main() -> None:
@@ -80,11 +81,15 @@ def main() -> None:
             theirs.append(timed(lambda: pd.read_csv(path, skiprows=7, header=None).to_numpy(float)))
     print(f"assets: {len(take.assets)} ({len(take.rigid_bodies)} rigid bodies, {len(take.markers)} markers), "
           f"{ref.shape[1]} columns")
-    print(f"{'reader':28s} {'best s':>8s} {'median s':>9s}")
-    print(f"{'tracking.read_take':28s} {min(ours):8.3f} {statistics.median(ours):9.3f}")
-    print(f"{'pandas.read_csv (data only)':28s} {min(theirs):8.3f} {statistics.median(theirs):9.3f}")
-    print(f"ratio read_take / pandas: best {min(ours) / min(theirs):.2f}, "
-          f"median {statistics.median(ours) / statistics.median(theirs):.2f}")
+    print(f"{'reader':28s} {'best s':>8s} {'median s':>9s} {'best CPU s':>11s}")
+    for name, runs in (("tracking.read_take", ours), ("pandas.read_csv (data only)", theirs)):
+        wall = [w for w, _ in runs]
+        print(f"{name:28s} {min(wall):8.3f} {statistics.median(wall):9.3f} {min(c for _, c in runs):11.3f}")
+    best = [min(w for w, _ in r) for r in (ours, theirs)]
+    med = [statistics.median(w for w, _ in r) for r in (ours, theirs)]
+    cpu = [min(c for _, c in r) for r in (ours, theirs)]
+    print(f"ratio read_take / pandas: best {best[0] / best[1]:.2f}, median {med[0] / med[1]:.2f}, "
+          f"best CPU {cpu[0] / cpu[1]:.2f}")
 
 
 if __name__ == "__main__":
