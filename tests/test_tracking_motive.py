@@ -330,3 +330,19 @@ def test_empty_frame_cell(good_text):
     lines[8] = b"," + lines[8].split(b",", 1)[1]
     with pytest.raises(TakeError, match="line 9, column 1: expected a frame number, got an empty cell"):
         parse_take(b"\r\n".join(lines))
+
+
+def test_bones_and_unitless_quality_in_millimetres():
+    n = 4
+    bone_q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
+    assets = [AssetColumns("Bone", "Skeleton:Hip", np.full((n, 3), 900.0), bone_q),
+              AssetColumns("Bone Marker", "Skeleton:LASI", np.full((n, 3), 120.0)),
+              AssetColumns("Rigid Body Marker", "robot:Marker1", np.full((n, 3), 10.0),
+                           extras={"Marker Quality": np.full(n, 0.75)})]
+    take = parse_take(format_take(np.arange(n), 100.0, assets, units="Millimeters"))
+    hip = take["Bone", "Skeleton:Hip"]
+    np.testing.assert_allclose(hip.position, 0.9)
+    np.testing.assert_allclose(hip.rotation, bone_q)
+    np.testing.assert_allclose(take.asset("Skeleton:LASI", "Bone Marker").position, 0.12)
+    assert take.asset("robot:Marker1").extras["Marker Quality"][0] == 0.75  # not a length
+    assert [a.type for a in take.of_type("bone")] == ["Bone"]
