@@ -346,3 +346,17 @@ def test_bones_and_unitless_quality_in_millimetres():
     np.testing.assert_allclose(take.asset("Skeleton:LASI", "Bone Marker").position, 0.12)
     assert take.asset("robot:Marker1").extras["Marker Quality"][0] == 0.75  # not a length
     assert [a.type for a in take.of_type("bone")] == ["Bone"]
+
+
+def test_header_errors_name_their_line(good_text):
+    lines = _lines(good_text)
+    lines[2] = lines[2].rsplit(b",", 1)[0] + b","  # last column loses its type
+    with pytest.raises(TakeError, match=r"line 3, column 13: expected an asset type for column Position Z"):
+        parse_take(b"\r\n".join(lines))
+    lines = _lines(format_take(np.arange(3), 10.0, [AssetColumns("Marker", "m", np.zeros((3, 3)))] * 2))
+    with pytest.raises(TakeError, match=r"line 4, column 6: Marker 'm' appears twice with the same columns"):
+        parse_take(b"\r\n".join(lines))
+    lines = _lines(format_take(np.arange(3), 10.0, [AssetColumns("Marker", "m", np.zeros((3, 3)))], labelled=False))
+    del lines[4]  # no ID row
+    with pytest.raises(TakeError, match=r"line 2: expected 4 or 5 header rows .* got 3"):
+        parse_take(b"\r\n".join(lines))

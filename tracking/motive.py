@@ -240,28 +240,31 @@ def _metadata(cells: list[str], where: str, length_units: str | None, euler_orde
     )
 
 
-def _header_rows(rows: list[list[str]], first_line: int, where: str) -> dict[str, list[str]]:
-    """Type/Name/ID/Parent/component rows, labelled (1.23+) or by position (1.21, 1.22)."""
-    labelled = any(len(r) > 1 and r[1].strip().lower() in HEADER_LABELS for r in rows)
+def _header_rows(rows: list[tuple[int, list[str]]], where: str) -> tuple[dict[str, list[str]], dict[str, int]]:
+    """Type/Name/ID/Parent/component rows, labelled (1.23+) or by position (1.21, 1.22), from
+    (line number, cells) pairs; returns the rows and their line numbers by role."""
+    first_line = rows[0][0] if rows else 2
+    labelled = any(len(r) > 1 and r[1].strip().lower() in HEADER_LABELS for _, r in rows)
     if labelled:
-        out: dict[str, list[str]] = {}
-        for r in rows:
+        found: dict[str, tuple[int, list[str]]] = {}
+        for n, r in rows:
             label = r[1].strip().lower() if len(r) > 1 else ""
             if label in HEADER_LABELS:
-                out[label] = r
-            elif "type" in out:
-                out["component"] = r  # the unlabelled row after the labelled ones
-        missing = [k for k in ("type", "name", "component") if k not in out]
+                found[label] = (n, r)
+            elif "type" in found:
+                found["component"] = (n, r)  # the unlabelled row after the labelled ones
+        missing = [k for k in ("type", "name", "component") if k not in found]
         if missing:
             raise TakeError(f"{where} line {first_line}: expected header rows Type, Name, ID and a "
                             f"component row, got no {missing[0]!r} row")
-        return out
-    rows = [r for r in rows if any(c.strip() for c in r)]
-    names = {4: ("type", "name", "id", "component"), 5: ("type", "name", "id", "parent", "component")}
-    if len(rows) not in names:
-        raise TakeError(f"{where} line {first_line}: expected 4 or 5 header rows (Type, Name, ID, "
-                        f"[Parent], component) before 'Frame,Time', got {len(rows)}")
-    return dict(zip(names[len(rows)], rows))
+    else:
+        rows = [(n, r) for n, r in rows if any(c.strip() for c in r)]
+        names = {4: ("type", "name", "id", "component"), 5: ("type", "name", "id", "parent", "component")}
+        if len(rows) not in names:
+            raise TakeError(f"{where} line {first_line}: expected 4 or 5 header rows (Type, Name, ID, "
+                            f"[Parent], component) before 'Frame,Time', got {len(rows)}")
+        found = dict(zip(names[len(rows)], rows))
+    return {k: r for k, (_, r) in found.items()}, {k: n for k, (n, _) in found.items()}
 
 
 def _describe(asset_of_col: dict[int, str], col: int, axis: list[str]) -> str:
@@ -302,7 +305,7 @@ def parse_take(text: bytes, path: str | Path = "take.csv", *, length_units: str 
         raise TakeError(f"{where} line {axis_line}: expected a 'Time' column after 'Frame', got {axis[:3]}")
     timecode_col = next((i for i, c in enumerate(axis) if c.lower() == "timecode"), None)
     ncols = len(axis)
-    header = _header_rows(lines[2:-1], 3, where)
+    header, line_of = _header_rows(list(enumerate(lines[1:-1], start=2)), where)
     for key, row in header.items():
         extra = [c for c in row[ncols:] if c.strip()]
         if extra:
@@ -313,26 +316,24 @@ def parse_take(text: bytes, path: str | Path = "take.csv", *, length_units: str 
     # group columns into assets: consecutive columns with the same type, name and ID
     groups: dict[tuple[str, str], dict] = {}
     asset_of_col: dict[int, str] = {}
-    prev = None
     for c in range(ncols):
         if c in leading:
             continue
         kind, name = header["type"][c], header["name"][c]
         if not kind:
             if axis[c] or header["component"][c]:
-                raise TakeError(f"{where} line 3, column {c + 1}: expected an asset type for column "
+                raise TakeError(f"{where} line {line_of['type']}, column {c + 1}: expected an asset type for column "
                                 f"{header['component'][c]} {axis[c]}, got an empty cell")
             continue  # padding
         key = (kind, name)
         if key not in groups:
             groups[key] = {"id": header.get("id", [""] * ncols)[c], "parent": header.get("parent", [""] * ncols)[c] or None,
                            "cols": []}
-        elif prev != key and any(header["component"][c] == header["component"][k] and axis[c] == axis[k]
-                                 for k in groups[key]["cols"]):
-            raise TakeError(f"{where} line 4, column {c + 1}: {kind} {name!r} appears twice with the same columns")
+        elif any(header["component"][c] == header["component"][k] and axis[c] == axis[k]
+                 for k in groups[key]["cols"]):
+            raise TakeError(f"{where} line {line_of['name']}, column {c + 1}: {kind} {name!r} appears twice with the same columns")
         groups[key]["cols"].append(c)
         asset_of_col[c] = f"{kind} {name!r} {header['component'][c]}".rstrip()
-        prev = key
 
     rotation_cols = max((sum(header["component"][c] == "Rotation" for c in g["cols"]) for g in groups.values()),
                         default=4)
