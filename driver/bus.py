@@ -32,6 +32,8 @@ SDK_LATENCY_MS = 16.0  # dynamixel_sdk.port_handler.LATENCY_TIMER
 # A pty (the virtual bus) has no latency timer, but its server is a thread or process on a
 # shared machine: scheduling hiccups of 30+ ms were seen under load, so allow for them.
 PTY_LATENCY_MS = 50.0
+SCAN_LATENCY_MS = 16.0  # a scan caps the allowance there: most IDs are silent, each costs it twice
+BROADCAST_SCAN_MIN = 16  # scan more 2.0 IDs than this with one broadcast PING
 _PORT_ERRORS = (SerialException, OSError, termios.error)
 
 
@@ -227,11 +229,14 @@ class Bus:
         return self._port is not None
 
     # ---- SDK plumbing ----------------------------------------------------------------
+    def _require_port(self, op: str) -> _Port:
+        if self._port is None:
+            raise PortError(f"{self.port_name}: {op} on a closed bus")
+        return self._port
+
     def _sdk(self, op: str, fn: Callable, *args):
         """Call an SDK function on the port; a vanished port becomes AdapterUnplugged."""
-        port = self._port
-        if port is None:
-            raise PortError(f"{self.port_name}: {op} on a closed bus")
+        port = self._require_port(op)
         try:
             return fn(port, *args)
         except _PORT_ERRORS as exc:
@@ -339,15 +344,35 @@ class Bus:
         self._retry(once)
 
     # ---- discovery -----------------------------------------------------------------
-    def scan(self, ids: Iterable[int] = range(0, 253), protocols: Sequence[float] = (2.0, 1.0)) -> list[Found]:
-        """Every servo that answers a ping on each protocol, sorted by ID (no retries)."""
-        found = []
-        for servo_id in ids:
+    def scan(self, ids: Iterable[int] = range(0, 253), protocols: Sequence[float] = (2.0, 1.0), *,
+             latency_ms: float | None = SCAN_LATENCY_MS) -> list[Found]:
+        """Every servo that answers a ping, per protocol, sorted by ID (no retries).
+
+        Protocol 2.0 over more than a few IDs uses one broadcast PING (~0.8 s for all 253);
+        otherwise each ID is pinged, costing 2 x latency + 2 ms when nobody answers: with
+        ``latency_ms`` 16 a full Protocol 1.0 range takes ~9 s, with 1 ms ~1 s.
+        """
+        ids = sorted(set(ids))
+        port = self._require_port("scan")
+        saved = port.latency_ms
+        if latency_ms is not None:
+            port.latency_ms = min(saved, latency_ms)
+        try:
+            found = []
             for protocol in protocols:
-                with self._lock:
-                    number, result, error = self._sdk("ping", self._ph[protocol].ping, servo_id)
-                if result == COMM_SUCCESS:
-                    found.append(Found(servo_id, protocol, number))
+                if protocol == 2.0 and len(ids) > BROADCAST_SCAN_MIN:
+                    with self._lock:
+                        answers, result = self._sdk("broadcast ping", self._ph[2.0].broadcastPing)
+                    if result == COMM_SUCCESS:
+                        found += [Found(i, 2.0, answers[i][0]) for i in ids if i in answers]
+                        continue
+                for servo_id in ids:  # one by one (also when the broadcast reply was garbled)
+                    with self._lock:
+                        number, result, _ = self._sdk("ping", self._ph[protocol].ping, servo_id)
+                    if result == COMM_SUCCESS:
+                        found.append(Found(servo_id, protocol, number))
+        finally:
+            port.latency_ms = saved
         return sorted(found, key=lambda f: (f.id, f.protocol))
 
     def verify(self) -> None:

@@ -8,7 +8,7 @@ the model name. Addresses, sizes, access and value ranges are from the ROBOTIS e
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Mapping
 
@@ -158,19 +158,8 @@ AX_12A = ServoModel(
 )
 
 # Same control table and firmware as the AX-12A; faster gearing (e-Manual: 97 rpm at 12 V).
-AX_18A = ServoModel(
-    name="AX-18A",
-    model_number=18,
-    protocol=1.0,
-    items=_AX_ITEMS,
-    defaults=MappingProxyType({**_AX_DEFAULTS, 0: (2, 18)}),
-    no_load_rpm=97.0,
-    instructions=_AX_INSTRUCTIONS,
-    voltage_range=(9.0, 12.0),
-    nominal_voltage=11.1,
-    table_size=50,
-    fault_bits=_AX_FAULT_BITS,
-)
+AX_18A = replace(AX_12A, name="AX-18A", model_number=18, defaults=MappingProxyType({**_AX_DEFAULTS, 0: (2, 18)}),
+                 no_load_rpm=97.0)
 
 XL_320 = ServoModel(
     name="XL-320",

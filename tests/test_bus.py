@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 import warnings
 from types import SimpleNamespace
 
@@ -20,6 +21,16 @@ from driver.errors import (AdapterUnplugged, CorruptReply, GaitrunError, PortErr
 from driver.virtual import Faults, VirtualBus
 from gaitrun.cli import main
 from robots import load_robot
+
+
+def wait_until(condition, timeout: float = 3.0) -> bool:
+    """Poll a condition on simulated motion (which runs on the wall clock) until it holds."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.005)
+    return True
 
 
 @pytest.fixture(scope="module")
@@ -106,11 +117,7 @@ def test_myriapod_goal_writer_lands_in_all_23_servos(myriapod):
         bus.ping(ids[0])
         assert [vb.servo(i).goal_position for i in ids] == [int(t) for t in ticks]
         # sync read of the 2.0 servos in one packet: positions reach the goals (max speed)
-        for _ in range(50):
-            present = bus.read_positions()
-            if [present[i] for i in ids] == [int(t) for t in ticks]:
-                break
-        assert [present[i] for i in ids] == [int(t) for t in ticks]
+        assert wait_until(lambda: [bus.read_positions()[i] for i in ids] == [int(t) for t in ticks])
 
 
 def test_read_positions_on_both_protocols(quadruped):
@@ -118,10 +125,8 @@ def test_read_positions_on_both_protocols(quadruped):
         for k, j in enumerate(quadruped.joints):
             vb.servo(j.id).write("goal_position", 480 + k)
             vb.servo(j.id).write("torque_enable", 1)
-        import time
-
-        time.sleep(0.05)  # 114 rpm ~ 2300 ticks/s: 40 ticks take ~17 ms
-        assert bus.read_positions() == {j.id: 480 + k for k, j in enumerate(quadruped.joints)}
+        expected = {j.id: 480 + k for k, j in enumerate(quadruped.joints)}
+        assert wait_until(lambda: bus.read_positions() == expected)  # 114 rpm: 40 ticks in ~17 ms
         assert bus.read_positions([10]) == {10: 488}
 
 
@@ -161,6 +166,14 @@ def test_silent_servo_is_a_timeout_naming_servo_operation_and_sdk_words(quadrupe
                                    "[TxRxResult] There is no status packet!")
         assert vb.stats["silenced"] == 2  # one try and one retry
         assert 4 not in {f.id for f in bus.scan(range(3, 6))}
+
+
+def test_wide_protocol2_scan_uses_one_broadcast_ping(quadruped):
+    with VirtualBus.from_robot(quadruped, Faults(silent_ids={6})) as vb, Bus(vb.port, []) as bus:
+        found = bus.scan(range(253), (2.0,))
+        assert vb.stats["packets"] == 1
+        assert [(f.id, f.model) for f in found] == [(i, "XL-320") for i in (1, 2, 3, 4, 5, 7, 8)]
+        assert [(f.id, f.protocol) for f in bus.scan(range(9, 12), (1.0, 2.0), latency_ms=None)] == [(10, 1.0)]
 
 
 def test_reads_retry_a_bounded_number_of_times(quadruped):
@@ -275,10 +288,14 @@ def test_open_warns_about_a_slow_latency_timer_and_uses_it(monkeypatch):
             assert bus._port.latency_ms == 1
 
 
+# A scan caps reply latency at the SDK's 16 ms (speed); tests on a shared machine allow 50.
+PATIENT = ["--latency-ms", "50"]
+
+
 # ---- scan command --------------------------------------------------------------------------
 def test_scan_command_json(quadruped, capsys):
     with VirtualBus.from_robot(quadruped, Faults(hardware_error=(5, "overload", 0))) as vb:
-        assert main(["scan", "--port", vb.port, "--ids", "4-5,9-10", "--json"]) == 0
+        assert main(["scan", "--port", vb.port, "--ids", "4-5,9-10", "--json", *PATIENT]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [(r["id"], r["model"], r["protocol"]) for r in rows] == [(4, "XL-320", 2.0), (5, "XL-320", 2.0),
                                                                     (10, "AX-12A", 1.0)]
@@ -288,13 +305,13 @@ def test_scan_command_json(quadruped, capsys):
 
 def test_scan_command_against_a_robot_exits_1_listing_missing_ids(quadruped, capsys):
     with VirtualBus.from_robot(quadruped, Faults(silent_ids={7, 8})) as vb:
-        assert main(["scan", "--port", vb.port, "--robot", "quadruped"]) == 1
+        assert main(["scan", "--port", vb.port, "--robot", "quadruped", *PATIENT]) == 1
         captured = capsys.readouterr()
         assert "XL-320" in captured.out and "AX-12A" in captured.out
         assert "missing IDs 7, 8" in captured.err
     with VirtualBus.from_robot(quadruped) as vb:
         vb.servo(8).write("torque_enable", 1)
-        assert main(["scan", "--port", vb.port, "--robot", "quadruped"]) == 0
+        assert main(["scan", "--port", vb.port, "--robot", "quadruped", *PATIENT]) == 0
         assert "ok: every servo of quadruped" in capsys.readouterr().out
         assert vb.servo(8).torque_enabled  # a scan leaves torque alone (it was on)
 
@@ -303,3 +320,31 @@ def test_scan_command_bad_port_is_one_line():
     proc = subprocess.run([sys.executable, "-m", "gaitrun", "scan", "--port", "/dev/nope", "--ids", "1"],
                           capture_output=True, text=True, timeout=30)
     assert proc.returncode == 1 and "cannot open /dev/nope" in proc.stderr and "Traceback" not in proc.stderr
+
+
+# ---- the model table ---------------------------------------------------------------------
+def test_model_table_conversions():
+    from driver.models import AX_12A, XL_320, model_name
+
+    assert XL_320.speed_ticks_per_s(0) == pytest.approx(114 * 6 / (300 / 1024))  # 0 = no-load maximum
+    assert AX_12A.speed_ticks_per_s(300) == pytest.approx(300 * 0.111 * 6 / (300 / 1024))
+    assert AX_12A.speed_ticks_per_s(1023) == AX_12A.speed_ticks_per_s(0)  # capped at the maximum
+    assert AX_12A.speed_units(11.1) == 100 and AX_12A.speed_units(80) == 0
+    assert XL_320.block("present_voltage", "present_temperature", "hardware_error_status") == (45, 6)
+    assert AX_12A.block("present_voltage", "present_temperature") == (42, 2)
+    assert (model_name(350), model_name(12), model_name(1030)) == ("XL-320", "AX-12A", "model 1030")
+
+
+def test_a_model_added_as_one_table_entry_works_end_to_end():
+    """AX-18A is one `replace(AX_12A, ...)` line in models.py: the bus and emulator need nothing else."""
+    with VirtualBus([(5, "AX-18A"), (6, "XL-320")]) as vb, Bus(vb.port, [(5, "AX-18A"), (6, "XL-320")]) as bus:
+        bus.verify()
+        assert [(f.id, f.model) for f in bus.scan(range(4, 8), latency_ms=None)] == [(5, "AX-18A"), (6, "XL-320")]
+        bus.configure()
+        bus.torque(True)
+        assert vb.servo(5).model.no_load_rpm == 97.0
+        bus.write_goal_ticks({5: 600, 6: 600})
+        assert wait_until(lambda: bus.read_positions() == {5: 600, 6: 600})
+    with VirtualBus([(5, "AX-12A")]) as vb, Bus(vb.port, [(5, "AX-18A")]) as bus:
+        with pytest.raises(RobotMismatch, match=r"ID 5 \(expected AX-18A, found AX-12A \(Protocol 1.0\)\)"):
+            bus.verify()

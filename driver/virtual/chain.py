@@ -85,7 +85,7 @@ class ServoChain:
             return replies
         replies = []
         for s in list(self.by_protocol[protocol]):
-            status = s.execute(inst, params, now, broadcast=True)
+            status = s.execute(inst, params, now)
             if inst == PING and status:
                 replies.append((s, status))
         return replies

@@ -149,11 +149,12 @@ class VirtualBus:
         self.unplugged.wait(timeout=5)
 
     def _close_master(self) -> None:
-        for attr in ("_master", "_slave"):
-            fd = getattr(self, attr)
-            if fd >= 0:
-                os.close(fd)
-                setattr(self, attr, -1)
+        with self._lock:
+            for attr in ("_master", "_slave"):
+                fd = getattr(self, attr)
+                if fd >= 0:
+                    os.close(fd)
+                    setattr(self, attr, -1)
         self.unplugged.set()
 
     # ---- the serving thread ---------------------------------------------------------
@@ -171,21 +172,15 @@ class VirtualBus:
             ready, _, _ = select.select([master, wake], [], [], timeout)
             if wake in ready:
                 command = os.read(wake, 64)
-                if b"u" in command:
-                    self._close_master()
-                    unplug_at = None
-                if b"q" in command or self._master < 0:
-                    if b"q" in command:
-                        return
-                    self._idle_until_quit()
+                if b"q" in command:
                     return
+                if b"u" in command:
+                    break
                 if master not in ready:
                     continue
             if not ready:
                 if unplug_at is not None and time.monotonic() >= unplug_at:
-                    self._close_master()
-                    self._idle_until_quit()
-                    return
+                    break
                 framer.drop_pending()
                 packets = list(framer.feed(b""))
             else:
@@ -209,6 +204,9 @@ class VirtualBus:
                 for servo, status in replies:
                     self._send(servo, status)
             self._busy = False
+        self._close_master()  # unplugged: the host now gets EIO; wait for stop()
+        while b"q" not in os.read(wake, 64):
+            pass
 
     def _send(self, servo: SimServo, status: bytes) -> None:
         faults, stats = self.faults, self.stats
@@ -229,10 +227,6 @@ class VirtualBus:
         try:
             os.write(self._master, status)
         except OSError:
-            pass
-
-    def _idle_until_quit(self) -> None:
-        while b"q" not in os.read(self._wake_r, 64):
             pass
 
 

@@ -332,7 +332,7 @@ class SimServo:
             return None
         return int.from_bytes(params[:n], "little"), params[n:]
 
-    def execute(self, instruction: int, params: bytes, now: float, *, broadcast: bool = False) -> bytes | None:
+    def execute(self, instruction: int, params: bytes, now: float) -> bytes | None:
         """Carry out one instruction addressed to this servo; its status packet or None."""
         if self._due:
             self.refresh(now)

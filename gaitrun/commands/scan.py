@@ -8,7 +8,7 @@ import json
 from rich.console import Console
 from rich.table import Table
 
-from driver.bus import Bus, compare
+from driver.bus import SCAN_LATENCY_MS, Bus, compare
 from driver.errors import BusError, PortError
 from driver.models import MODELS_BY_NUMBER
 from driver.ports import list_ports
@@ -39,8 +39,9 @@ def add_port_argument(parser: argparse.ArgumentParser) -> None:
                         help="serial port (/dev/ttyUSB0, a virtual bus's pty); default: the one U2D2/USB2Dynamixel")
     parser.add_argument("--baud", type=int, default=None, help="baud rate (default: the robot file's, else 1000000)")
     parser.add_argument("--latency-ms", type=float, default=None, metavar="MS",
-                        help="adapter latency the reply timeout allows (default: the FTDI latency timer, "
-                             "else 16 ms: a full scan then takes ~17 s, ~2 s at 1 ms)")
+                        help="adapter latency a reply may take (default: the FTDI latency timer, else 16 ms). "
+                             "Protocol 2.0 is scanned with one broadcast ping (~0.8 s); Protocol 1.0 pings "
+                             "each ID: 0-252 takes ~9 s at 16 ms, ~1 s at 1 ms")
 
 
 def default_port(port: str | None) -> str:
@@ -76,7 +77,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     rows = []
     with bus:
         try:
-            found = bus.scan(ids, protocols)
+            found = bus.scan(ids, protocols, latency_ms=args.latency_ms or SCAN_LATENCY_MS)
             known = {}
             for f in found:  # health of the servos whose model the table knows (one per ID)
                 if f.model_number in MODELS_BY_NUMBER:

@@ -56,8 +56,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 _link(args.link, vb.port)
             print(f"port: {vb.port}", flush=True)
             err = Console(stderr=True)
-            err.print(f"{robot.name}: {len(vb.servos)} servos ("
-                      + ", ".join(f"{s.id}:{s.model.name}" for s in vb.servos) + ")"
+            err.print(f"{robot.name}: {_describe(vb.servos)}"
                       + (f"; faults: {'; '.join(faults.describe())}" if faults.any else "")
                       + "; Ctrl-C stops", highlight=False, soft_wrap=True)
             while not stop.wait(0.5):
@@ -70,6 +69,20 @@ def run(args: argparse.Namespace, console: Console) -> int:
             os.unlink(args.link)
     sys.stdout.flush()
     return 0
+
+
+def _describe(servos) -> str:
+    """``8 XL-320 (IDs 1-8), 1 AX-12A (ID 10)``."""
+    by_model: dict[str, list[int]] = {}
+    for s in servos:
+        by_model.setdefault(s.model.name, []).append(s.id)
+    parts = []
+    for name, ids in by_model.items():
+        ids.sort()
+        span = f"IDs {ids[0]}-{ids[-1]}" if ids == list(range(ids[0], ids[-1] + 1)) and len(ids) > 1 else (
+            ("IDs " if len(ids) > 1 else "ID ") + ",".join(map(str, ids)))
+        parts.append(f"{len(ids)} {name} ({span})")
+    return ", ".join(parts)
 
 
 def _link(path: str, target: str) -> None:
