@@ -6,8 +6,10 @@ little-endian 8-byte word that ends it (two words when the integer part does not
 the fraction) and decoded with SWAR digit arithmetic in numpy (the "eight digits at once"
 trick of fast float parsers). The value is the exact integer mantissa (at most 8 integer and
 7 fractional digits) over a power of ten, so it is correctly rounded: identical to
-``float(text)``. Cells this path cannot decode (exponents, ``nan``, more digits)
-are converted one by one with ``float``, so any number Python reads is accepted.
+``float(text)``. The common case assumes the number of decimals of the first row; cells with
+another layout go through a second vectorised decoder that finds each cell's '.', and what
+neither decodes (exponents, ``nan``, more digits) is converted one cell at a time with
+``float``, so any number Python reads is accepted.
 
 The block is cut at line ends into pieces of a quarter megabyte, so that the temporaries of
 the word arithmetic stay in cache. (Decoding pieces on two threads did not help on the shared
@@ -37,6 +39,8 @@ _POW10 = 10.0 ** np.arange(9)
 _POW10_INT = (10 ** np.arange(9)).astype(np.uint64)
 _PAD = 16  # bytes before a piece so that every cell has two whole words before its end
 _PIECE = 1 << 18
+_SEPARATOR = np.zeros(256, dtype=bool)
+_SEPARATOR[[10, 13, 44]] = True
 
 
 @dataclass
@@ -51,14 +55,6 @@ class BlockError(ValueError):
     def __str__(self) -> str:
         where = f"row {self.row}" + ("" if self.column is None else f", column {self.column}")
         return f"{where}: {self.text!r}"
-
-
-def _word_at(words: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    """The 8 bytes at each byte ``offset`` as a little-endian word, from aligned words (gathers
-    from a contiguous array are several times faster than from an unaligned byte-strided view)."""
-    q = offset >> 3
-    r = (offset & 7).astype(np.uint64) << _U(3)
-    return (words[q] >> r) | (words[q + 1] << (_U(64) - r))  # a shift by 64 gives 0 in numpy
 
 
 def _eight_digits(v: np.ndarray) -> np.ndarray:
@@ -76,23 +72,23 @@ def _all_digits(v: np.ndarray) -> np.ndarray:
 def _integer_part(words, int_end, n_int):
     """The integer formed by the ``n_int`` (0..8) digits that end at ``int_end``, and a digit check."""
     keep = _ONES << ((8 - n_int) * 8).astype(np.uint64)
-    hi = _word_at(words, int_end - 8)
+    hi = words[int_end - 8]
     hi = (hi & keep) | (_Z30 & ~keep)
     return _eight_digits(hi), _all_digits(hi) & (n_int >= 0) & (n_int <= 8)
 
 
 def _decode_fixed(words, minus, end, length, decimals: int):
     """Cells with exactly ``decimals`` digits after a '.' (Motive's usual layout)."""
-    lo = _word_at(words, end - 8)  # [..integer digits, '.', fraction digits]
+    lo = words[end - 8]  # [..integer digits, '.', fraction digits]
     ok = ((lo >> _U(8 * (7 - decimals))) & _U(0xFF)) == _U(0x2E)
     n_int = length - (decimals + 1) - minus
     room = 7 - decimals  # integer digits that share the last word with the fraction
-    # cells whose integer part fits (metres: one digit): drop the '.', read one word
+    # cells whose integer part fills the rest of the word (metres: one digit): drop the '.' and
+    # read the word. A shorter cell leaves a separator or sign in the word, which fails the
+    # digit test and goes to _decode_any.
     below = _U((1 << (8 * room)) - 1)
     digits = (lo & ~((below << _U(8)) | _U(0xFF))) | ((lo & below) << _U(8)) | _U(0x30)
-    keep = _ONES << ((8 - decimals - n_int) * 8).astype(np.uint64)
-    digits = (digits & keep) | (_Z30 & ~keep)
-    ok &= _all_digits(digits) & (n_int >= 0) & (decimals + n_int > 0)
+    ok &= _all_digits(digits)
     values = _eight_digits(digits).astype(np.float64)
     rest = np.flatnonzero(n_int > room)  # longer integer parts: two words
     if rest.size:
@@ -108,7 +104,7 @@ def _decode_fixed(words, minus, end, length, decimals: int):
 def _decode_any(words, minus, end, length):
     """Cells with 0..7 decimals, each its own (integers included)."""
     n = np.minimum(length, 8)
-    lo = (_word_at(words, end - 8) & _KEEP[n]) | _FILL[n]
+    lo = (words[end - 8] & _KEEP[n]) | _FILL[n]
     x = lo ^ _DOTS  # a '.' becomes a zero byte; locate the lowest zero byte
     z = (x - _K01) & ~x & _K80
     has_dot = z != 0
@@ -124,46 +120,34 @@ def _decode_any(words, minus, end, length):
     return values, ok
 
 
-def _cell_ends(b: np.ndarray, crlf: bool) -> tuple[np.ndarray, int]:
-    """Offsets of every ',' and line end ('\r' of '\r\n' when ``crlf``), and the line-end byte.
-
-    No other character below '-' belongs in a number, so one comparison finds them all; if some
-    other such character is present, the exact test is used instead."""
+def _cell_ends(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets of every ',', '\\r' and '\\n', and those bytes. So a '\\r\\n' line end closes the
+    row's last cell and an empty extra one. No other character below '-' belongs in a number:
+    one comparison finds the separators, and the rare other such characters are filtered out."""
     ends = np.flatnonzero(b < 45)
     seps = b[ends]
-    eol = 13 if crlf else 10
-    good = (seps == 44) | (seps == eol)
-    if crlf:
-        lf = seps == 10
-        if not np.all(good | lf):
-            ends = np.flatnonzero((b == 44) | (b == 13))
-        else:
-            ends = ends[~lf]
-    elif not np.all(good):
-        ends = np.flatnonzero((b == 44) | (b == 10))
-    return ends, eol
+    separator = _SEPARATOR[seps]
+    return (ends, seps) if separator.all() else (ends[separator], seps[separator])
 
 
 def _parse_piece(piece: memoryview, ncols: int, cols, decimals: int, crlf: bool):
-    """Whole lines -> (values, error or None). The piece is copied behind ``_PAD`` bytes and
-    padded to whole 8-byte words, so every cell can be read as aligned words."""
-    buf = bytearray(b"0" * (_PAD + len(piece) + 16 - len(piece) % 8))
-    buf[_PAD:_PAD + len(piece)] = piece
-    words = np.frombuffer(buf, "<u8")
+    """Whole lines -> (values, error or None). The piece is copied behind ``_PAD`` bytes so that
+    every cell can be read as the words that end it."""
+    buf = bytearray(_PAD + len(piece))
+    buf[_PAD:] = piece
     b = np.frombuffer(buf, np.uint8)
-    ends, eol = _cell_ends(b[_PAD:_PAD + len(piece)], crlf)
+    words = np.ndarray(shape=(len(buf) - 7,), dtype="<u8", buffer=buf, strides=(1,))  # word at every byte
+    ends, seps = _cell_ends(b[_PAD:])
     ends += _PAD
-    at_eol = b[ends] == eol
-    counts = np.diff(np.flatnonzero(at_eol), prepend=-1)
-    if counts.size == 0 or np.any(counts != ncols):
-        row = int(np.flatnonzero(counts != ncols)[0]) if counts.size else 0
-        return None, BlockError(row, None, str(int(counts[row]) if counts.size else 0))
+    per_row = ncols + crlf  # a CRLF line end adds an empty cell between its two bytes
+    counts = np.diff(np.flatnonzero(seps == 10), prepend=-1)
+    if counts.size == 0 or np.any(counts != per_row):
+        row = int(np.flatnonzero(counts != per_row)[0]) if counts.size else 0
+        return None, BlockError(row, None, str(int(counts[row]) - crlf if counts.size else 0))
     starts = np.empty_like(ends)
     starts[0] = _PAD
     starts[1:] = ends[:-1] + 1
-    if crlf:
-        starts[1:] += at_eol[:-1]
-    shape = (counts.size, ncols)
+    shape = (counts.size, per_row)
     if cols is not None:
         ends = ends.reshape(shape)[:, cols].ravel()
         starts = starts.reshape(shape)[:, cols].ravel()
@@ -182,13 +166,13 @@ def _parse_piece(piece: memoryview, ncols: int, cols, decimals: int, crlf: bool)
             try:
                 values[i] = float(text)
             except ValueError:
-                ncell = ncols if cols is None else len(cols)
+                ncell = per_row if cols is None else len(cols)
                 col = i % ncell if cols is None else cols[i % ncell]
                 return None, BlockError(int(i // ncell), int(col), text)
     if cols is None:
-        return values.reshape(shape), None
-    out = np.full(shape, np.nan)
-    out[:, cols] = values.reshape(shape[0], len(cols))
+        return values.reshape(shape)[:, :ncols], None
+    out = np.full((counts.size, ncols), np.nan)
+    out[:, cols] = values.reshape(counts.size, len(cols))
     return out, None
 
 
@@ -225,4 +209,4 @@ def parse_block(text: bytes, ncols: int, columns: Sequence[int] | None = None, s
         if err is not None:
             err.row += text.count(b"\n", start, cuts[k])
             raise err
-    return results[0][0] if len(results) == 1 else np.concatenate([r for r, _ in results])
+    return np.ascontiguousarray(results[0][0]) if len(results) == 1 else np.concatenate([r for r, _ in results])
