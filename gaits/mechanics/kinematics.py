@@ -48,6 +48,10 @@ class Body:
     amp_body: float | None  # rad; None = sidewinder rule 5.6 * phi
     ground_model: str
     ground_params: dict
+    # Sign of the body wave's lag: alpha_j = A cos(phase_b - s 2 pi (j-1) phi). method.md
+    # (paper eq. 4) fixes s = +1; s = -1 (body wave travelling with the contact wave) exists
+    # only for the benchmark that compares the two conventions.
+    body_lag_sign: float = 1.0
 
     @classmethod
     def from_robot(cls, robot: Robot) -> "Body":
@@ -142,7 +146,7 @@ def kinematics(body: Body, D: float, phi: float, phase_c, phase_b, amp_body: flo
     a_b = body.body_amplitude(phi) if amp_body is None else float(amp_body)
     # Body wave (eq. 4) and segment yaws (beta_1 = 0 before re-centring).
     j = np.arange(1, m)
-    lag = TWO_PI * (j - 1) * phi
+    lag = body.body_lag_sign * TWO_PI * (j - 1) * phi
     alpha = a_b * np.cos(pb[:, None] - lag)
     dalpha = -a_b * np.sin(pb[:, None] - lag)
     beta = np.concatenate((np.zeros((n, 1)), np.cumsum(alpha, axis=1)), axis=1)

@@ -2,9 +2,12 @@
 
 Scan: one batched solve of xi(Phi, (1, 1)) on an m x m torus grid gives, for every one of the m
 lines phase_b = phase_c + 2 pi k / m, the exact body velocity at m points along it, hence the
-displacement per cycle of every line at once (product of exponentials). Refine: scipy's
-bounded scalar minimiser around the best line, each evaluation an exact path integral with
-``steps`` points.
+displacement per cycle of every line at once (product of exponentials). Refine: exact path
+integrals (``steps`` points) of 9 offsets spanning the best line's neighbours, in one batched
+solve; the vertex of the parabola through the best three is evaluated exactly and kept if it
+is better. (A sequential scipy.optimize.minimize_scalar refinement of the same scan gave the
+same BL/cycle to five digits and phi_0 within 0.025 rad, the maxima being flat, for 40 % more
+time in total; benchmarks/README.md.)
 """
 
 from __future__ import annotations
@@ -12,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from gaits.mechanics.connection import body_velocity, diagonal_lines, shape_grid
 from gaits.mechanics.integrate import integrate
@@ -73,8 +75,8 @@ class Optimum:
     @property
     def source(self) -> str:
         return (f"gm: scan of {self.scan.phase_offsets.size} lines phase_b = phase_c + phi_0 on the torus, "
-                f"refined by scipy minimize_scalar (bounded, {self.evaluations} path integrals of "
-                f"{self.path.steps} steps); maximises predicted travel per cycle")
+                f"refined by {self.evaluations} exact path integrals of {self.path.steps} steps; "
+                f"maximises predicted travel per cycle")
 
 
 def wrap(angle: float) -> float:
@@ -83,22 +85,36 @@ def wrap(angle: float) -> float:
     return np.pi if a == -np.pi else a
 
 
+def offsets_displacement(body: Body, D: float, phi: float, offsets: np.ndarray, steps: int = PATH_STEPS,
+                         amp_body: float | None = None) -> tuple[np.ndarray, bool]:
+    """Exact displacement per cycle (k, 3) of several lines phase_offset[k], in one solve."""
+    h = TWO_PI / steps
+    pc = (np.arange(steps) + 0.5) * h
+    offsets = np.asarray(offsets, dtype=float)
+    sol = body_velocity(body, D, phi, np.tile(pc, offsets.size), (pc[None, :] + offsets[:, None]).ravel(),
+                        1.0, 1.0, amp_body)
+    return integrate(sol.xi.reshape(offsets.size, steps, 3), h), sol.all_converged
+
+
 def optimal_phase_offset(body: Body, D: float, phi: float, m: int = SCAN_GRID, steps: int = PATH_STEPS,
-                         xtol: float = 2e-3) -> Optimum:
-    """phi_0 maximising travel per cycle: scan on the torus, then a bounded scipy refinement."""
+                         points: int = 9) -> Optimum:
+    """phi_0 maximising travel per cycle: torus scan, batched local refinement, parabolic vertex."""
     scan = scan_phase_offsets(body, D, phi, m)
     k = int(np.argmax(travel(body, scan.displacement)))
     h = TWO_PI / m
-    best = {}
-
-    def negative_travel(phi0: float) -> float:
-        res = path_displacement(body, D, phi, phi0, steps)
-        best[phi0] = res
-        return -float(travel(body, res.displacement))
-
-    centre = scan.phase_offsets[k]
-    out = minimize_scalar(negative_travel, bounds=(centre - h, centre + h), method="bounded",
-                          options={"xatol": xtol})
-    phi0 = float(out.x)
-    path = best.get(phi0) or path_displacement(body, D, phi, phi0, steps)
-    return Optimum(phase_offset=wrap(phi0), path=path, scan=scan, evaluations=int(out.nfev))
+    offsets = scan.phase_offsets[k] + np.linspace(-h, h, points)
+    disp, converged = offsets_displacement(body, D, phi, offsets, steps)
+    t = travel(body, disp)
+    j = int(np.argmax(t))
+    best = PathResult(disp[j], converged, 0.0, steps)
+    phi0, evaluations = float(offsets[j]), points
+    if 0 < j < points - 1:
+        y0, y1, y2 = t[j - 1], t[j], t[j + 1]
+        curv = y0 - 2 * y1 + y2
+        if curv < 0:
+            vertex = float(offsets[j] + 0.5 * (y0 - y2) / curv * (offsets[1] - offsets[0]))
+            cand = path_displacement(body, D, phi, vertex, steps)
+            evaluations += 1
+            if travel(body, cand.displacement) > t[j]:
+                best, phi0 = cand, vertex
+    return Optimum(phase_offset=wrap(phi0), path=best, scan=scan, evaluations=evaluations)

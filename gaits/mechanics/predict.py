@@ -12,14 +12,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from gaitrun.errors import GaitrunError
-from gaits import hildebrand as hb
+from gaits.gait import make_gait
 from gaits.mechanics.kinematics import TWO_PI, Body, kinematics
 from gaits.mechanics.optimize import PATH_STEPS, Optimum, optimal_phase_offset, path_displacement, travel, wrap
 from gaits.mechanics.stability import gait_stability, support_state
 from robots.description import Robot
 
 STABILITY_SAMPLES = 720
-MODES = ("none", "rule", "gm")
 
 
 class PredictionError(GaitrunError):
@@ -85,23 +84,14 @@ def stability(body: Body, D: float, phi: float, phase_offset: float, amp_body: f
 
 
 def resolve_offset(robot: Robot, D: float, phi: float, body: str | None, phase_offset: float | None):
-    """(mode, phi_0 or None, source) the same way make_gait resolves them."""
-    mode = body or robot.gait.body_mode
-    if phase_offset is not None:
-        if body not in (None, "offset"):
-            raise PredictionError(f"--phase-offset sets the body-leg phase itself; it cannot be combined "
-                                  f"with body {body!r}")
-        if not np.isfinite(phase_offset):
-            raise PredictionError(f"phase offset must be a finite number of radians, got {phase_offset}")
-        return "offset", float(phase_offset), "given"
-    if mode == "none":
-        return "none", None, "none (straight back)"
-    if mode == "rule":
-        return "rule", float(hb.rule_phase_offset(phi)), "rule: -(phi + 1/2) pi"
-    if mode == "gm":
-        opt = gm_optimum(robot, D, phi)
-        return "gm", opt.phase_offset, opt.source
-    raise PredictionError(f"unknown body mode {mode!r} (choose none, rule or gm)")
+    """(mode, phi_0 or None, source) exactly as make_gait resolves them (ideal legs: the model
+    may evaluate D != 0.5 on coupled robots); make_gait's GaitError explains bad input."""
+    g = make_gait(robot, D, phi, body=body, phase_offset=phase_offset, ideal_legs=True, allow_clamp=True)
+    if g.body == "none":
+        return "none", None, g.phase_offset_source
+    if g.body == "gm":
+        return "gm", g.phase_offset, gm_optimum(robot, D, phi).source
+    return g.body, g.phase_offset, g.phase_offset_source
 
 
 def predict(robot: Robot, D: float | None = None, phi: float | None = None, body: str | None = None,
