@@ -158,7 +158,9 @@ class Bus:
 
     ``servos`` is a robot (``robots.load_robot``), its joints, or (id, model) pairs. ``baud``
     defaults to the robot's. ``latency_ms`` is the adapter latency the reply timeout allows
-    for (default: the FTDI latency timer read from sysfs, else the SDK's 16 ms).
+    for (default: the FTDI latency timer read from sysfs; 50 ms on a pty, i.e. the virtual bus;
+    else the SDK's 16 ms). ``retries``: extra attempts after a timeout or corrupt reply.
+    Calls are serialised by a lock; the SDK's port itself is not thread-safe.
     """
 
     def __init__(self, port: str, servos=(), baud: int | None = None, *, retries: int = 2,
@@ -269,8 +271,9 @@ class Bus:
         if model is None or not model.has("hardware_error_status"):
             return []
         item = model.item("hardware_error_status")
-        value, result, _ = self._sdk("read hardware error status", self._ph[2.0].read1ByteTxRx, servo_id,
-                                     item.address)
+        with self._lock:
+            value, result, _ = self._sdk("read hardware error status", self._ph[2.0].read1ByteTxRx, servo_id,
+                                         item.address)
         return list(wire.decode_fault_bits(model.fault_bits, value)) if result == COMM_SUCCESS else []
 
     def _retry(self, fn: Callable, retries: int | None = None):

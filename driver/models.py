@@ -55,6 +55,7 @@ class ServoModel:
     # Fault kind -> bit, in the Shutdown / Alarm registers and (Protocol 1.0) the status error
     # byte or (Protocol 2.0) the Hardware Error Status register.
     fault_bits: Mapping[str, int] = field(default_factory=dict)
+    baud_rates: Mapping[int, int] = field(default_factory=dict)  # Baud Rate register value -> bps
 
     @property
     def deg_per_tick(self) -> float:
@@ -100,6 +101,13 @@ class ServoModel:
         if rpm <= 0 or rpm >= self.no_load_rpm:
             return 0
         return max(1, min(1023, round(rpm / self.rpm_per_speed_unit)))
+
+    def baud_register(self, bps: int, tolerance: float = 0.03) -> int:
+        """The Baud Rate register value closest to a bus speed (within a UART's tolerance)."""
+        value, rate = min(self.baud_rates.items(), key=lambda vr: abs(vr[1] - bps), default=(None, 0))
+        if value is None or abs(rate - bps) > tolerance * bps:
+            raise KeyError(f"{self.name} cannot run at {bps} bps")
+        return value
 
     def block(self, *names: str) -> tuple[int, int]:
         """(address, length) of the smallest contiguous read covering the named items."""
@@ -155,6 +163,7 @@ AX_12A = ServoModel(
     nominal_voltage=11.1,
     table_size=50,
     fault_bits=_AX_FAULT_BITS,
+    baud_rates=MappingProxyType({v: round(2_000_000 / (v + 1)) for v in range(255)}),  # 1 -> 1 Mbps
 )
 
 # Same control table and firmware as the AX-12A; faster gearing (e-Manual: 97 rpm at 12 V).
@@ -194,6 +203,7 @@ XL_320 = ServoModel(
     eeprom_needs_torque_off=True,
     joint_mode=MappingProxyType({"control_mode": 2}),
     fault_bits=MappingProxyType({"overload": 0, "overheating": 1, "input_voltage": 2}),
+    baud_rates=MappingProxyType({0: 9600, 1: 57600, 2: 115200, 3: 1_000_000}),
 )
 
 MODELS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (AX_12A, AX_18A, XL_320)})

@@ -18,6 +18,7 @@ from dynamixel_sdk import (COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, Group
 from driver import protocol as wire
 from driver.models import AX_12A, XL_320
 from driver.virtual import Faults, FaultConfigError, SimServo, VirtualBus
+from gaitrun.errors import GaitrunError
 from driver.virtual.chain import ServoChain
 
 MIXED = [(1, "XL-320"), (2, "XL-320"), (3, "XL-320"), (7, "AX-12A"), (8, "AX-12A")]
@@ -373,3 +374,17 @@ def test_virtual_bus_command_rejects_bad_faults_in_one_line():
     proc = subprocess.run([sys.executable, "-m", "gaitrun", "virtual-bus", "quadruped", "--hardware-error", "99:overload"],
                           capture_output=True, text=True, timeout=30)
     assert proc.returncode == 1 and "no servo with ID 99" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_servo_hears_only_a_port_at_its_baud_rate():
+    with VirtualBus(MIXED, baud_rate=57600) as vb:
+        assert vb.servo(1).read("baud_rate") == 1 and vb.servo(7).read("baud_rate") == 34  # e-Manual values
+        port = open_sdk(vb)  # 1 Mbps
+        assert P2.ping(port, 1)[1] == COMM_RX_TIMEOUT and P1.ping(port, 7)[1] == COMM_RX_TIMEOUT
+        assert port.setBaudRate(57600)
+        assert P2.ping(port, 1)[1] == COMM_SUCCESS and P1.ping(port, 7)[1] == COMM_SUCCESS
+        assert P2.write1ByteTxRx(port, 1, 4, 3) == (COMM_SUCCESS, 0)  # XL-320 -> 1 Mbps
+        assert P2.ping(port, 1)[1] == COMM_RX_TIMEOUT
+        assert port.setBaudRate(1_000_000) and P2.ping(port, 1)[1] == COMM_SUCCESS
+    with pytest.raises(GaitrunError, match="cannot run at 500000 bps"):
+        VirtualBus(MIXED, baud_rate=500_000)

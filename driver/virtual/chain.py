@@ -35,23 +35,26 @@ class ServoChain:
         self.by_protocol = {p: sorted((s for s in self.servos if s.protocol == p), key=lambda s: s.id)
                             for p in (1.0, 2.0)}
 
-    def handle(self, packet: wire.Packet | wire.BadPacket, now: float) -> list[Reply]:
-        """Execute one instruction packet; the status packets the servos send, in bus order."""
+    def handle(self, packet: wire.Packet | wire.BadPacket, now: float, bps: int | None = None) -> list[Reply]:
+        """Execute one instruction packet sent at ``bps`` (None: every servo hears it); the
+        status packets the servos send, in bus order."""
         if isinstance(packet, wire.BadPacket):
             servo = self.by_key.get((packet.protocol, packet.id))
-            status = servo.bad_packet_reply() if servo else None
+            status = servo.bad_packet_reply() if servo and servo.hears(bps) else None
             return [(servo, status)] if status else []
         if packet.id != wire.BROADCAST_ID:
             servo = self.by_key.get((packet.protocol, packet.id))
-            if servo is None:
+            if servo is None or not servo.hears(bps):
                 return []
             status = servo.execute(packet.code, packet.params, now)
             return [(servo, status)] if status else []
-        return self._broadcast(packet, now)
+        return self._broadcast(packet, now, bps)
 
-    def _broadcast(self, packet: wire.Packet, now: float) -> list[Reply]:
+    def _broadcast(self, packet: wire.Packet, now: float, bps: int | None) -> list[Reply]:
         inst, params, protocol = packet.code, packet.params, packet.protocol
         by_key = self.by_key
+        if bps is not None:  # only the servos set to this speed take part
+            by_key = {k: s for k, s in by_key.items() if s.hears(bps)}
         if inst == SYNC_WRITE:
             for servo, data in _sync_write_entries(protocol, params):
                 s = by_key.get((protocol, servo))
@@ -84,7 +87,7 @@ class ServoChain:
                     replies.append((s, status))
             return replies
         replies = []
-        for s in list(self.by_protocol[protocol]):
+        for s in [s for s in self.by_protocol[protocol] if (protocol, s.id) in by_key]:
             status = s.execute(inst, params, now)
             if inst == PING and status:
                 replies.append((s, status))

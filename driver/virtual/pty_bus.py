@@ -27,6 +27,9 @@ from driver.virtual.chain import ServoChain
 from driver.virtual.faults import Faults
 from driver.virtual.servo import SimServo
 
+# termios speed constants -> bps (a pty carries the speed the host set, the servos compare it)
+_SPEEDS = {getattr(termios, name): int(name[1:]) for name in dir(termios)
+           if name.startswith("B") and name[1:].isdigit()}
 IDLE_RESYNC_S = 0.05  # an incomplete packet older than this is given up (a servo's RX timeout)
 
 
@@ -39,11 +42,17 @@ class VirtualBus:
     """
 
     def __init__(self, servos: Iterable[SimServo | tuple[int, ServoModel | str]], faults: Faults | None = None,
-                 *, baud_rate: int = 1_000_000, name: str = "virtual") -> None:
+                 *, baud_rate: int = 1_000_000, name: str = "virtual", check_baud: bool = True) -> None:
         sims = [s if isinstance(s, SimServo) else SimServo(s[0], s[1]) for s in servos]
+        for s in sims:  # the servos are set to the bus's speed (factory default: 1 Mbps)
+            try:
+                s.write("baud_rate", s.model.baud_register(baud_rate))
+            except KeyError as exc:
+                raise BusError(f"virtual bus: servo {s.id}: {exc.args[0]}") from None
         self.chain = ServoChain(sims)
         self.faults = faults or Faults()
         self.baud_rate = baud_rate
+        self.check_baud = check_baud  # a servo hears only a port set to its Baud Rate register
         self.name = name
         self._rng = random.Random(self.faults.seed)
         self._lock = threading.RLock()
@@ -163,6 +172,7 @@ class VirtualBus:
         master, wake = self._master, self._wake_r
         unplug_at = None if self.faults.unplug_after_s is None else self.started_at + self.faults.unplug_after_s
         handle, stats, lock = self.chain.handle, self.stats, self._lock
+        bps = None
         while True:
             timeout = None
             if unplug_at is not None:
@@ -190,6 +200,7 @@ class VirtualBus:
                     except OSError:
                         continue
                     self._busy = True
+                    bps = _SPEEDS.get(termios.tcgetattr(master)[4]) if self.check_baud else None
                 stats["bytes_in"] += len(data)
                 packets = list(framer.feed(data))
             if packets:
@@ -200,7 +211,7 @@ class VirtualBus:
                         stats["packets"] += 1
                         if isinstance(packet, wire.BadPacket):
                             stats["bad_packets"] += 1
-                        replies += handle(packet, now)
+                        replies += handle(packet, now, bps)
                 for servo, status in replies:
                     self._send(servo, status)
             self._busy = False

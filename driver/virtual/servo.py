@@ -93,6 +93,7 @@ class SimServo:
         self.protocol = self.model.protocol
         self.mem = bytearray(self.model.table_size)
         self._addr = {name: (item.address, item.size) for name, item in self.model.items.items()}
+        self._baud_addr = self._addr["baud_rate"][0]
         self._err = _ERR1 if self.protocol == 1.0 else _ERR2
         self._status = wire.status1 if self.protocol == 1.0 else wire.status2
         self._due: list[tuple[float, str]] = []  # scheduled faults (time, kind), sorted
@@ -166,6 +167,13 @@ class SimServo:
     @property
     def status_return_level(self) -> int:
         return self._get("status_return_level")
+
+    def hears(self, bps: int | None) -> bool:
+        """Whether bytes at ``bps`` reach the firmware (its Baud Rate register within 3 %)."""
+        if bps is None:
+            return True
+        rate = self.model.baud_rates.get(self.mem[self._baud_addr])
+        return rate is not None and abs(rate - bps) <= 0.03 * bps
 
     @property
     def return_delay_s(self) -> float:
