@@ -235,7 +235,7 @@ decimal_text = st.one_of(
     st.tuples(st.integers(-9_999_999, 9_999_999), st.integers(1, 7), st.integers(0, 10**7 - 1)).map(
         lambda t: f"{'-' if t[0] < 0 else ''}{abs(t[0])}.{str(t[2]).zfill(7)[: t[1]]}"),
     st.floats(allow_nan=False, allow_infinity=False, width=64).map(repr),
-    st.just(""),
+    st.sampled_from(["", "5.", ".5", "-.5", "-0", "007", "1e3", "nan", "-inf"]),
 )
 
 
@@ -255,6 +255,13 @@ def test_parse_block_large_block_in_pieces():
     values[rng.random(values.shape) < 0.05] = np.nan
     text = "\n".join(",".join("" if np.isnan(v) else f"{v:.6f}" for v in row) for row in values)
     np.testing.assert_array_equal(parse_block(text.encode(), 7), values)
+
+
+@pytest.mark.parametrize("cell", [".", "-", "-.", "1.2.3", "1-2", "--1", "0x10", "1,5"])
+def test_parse_block_refuses_what_float_refuses(cell):
+    with pytest.raises(BlockError) as err:
+        parse_block(f"1,{cell},3\n".encode(), 3)
+    assert err.value.row == 0
 
 
 def test_parse_block_errors():

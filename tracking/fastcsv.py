@@ -112,8 +112,9 @@ def _decode_any(words, minus, end, length):
     decimals = np.where(has_dot, 7 - dot_byte, 0)
     frac = (lo & _KEEP[decimals]) | _FILL[decimals]
     int_len = np.where(has_dot, decimals + 1, 0)
-    integer, ok = _integer_part(words, end - int_len, length - int_len - minus)
-    ok &= _all_digits(frac) & (length - minus > 0)
+    n_int = length - int_len - minus
+    integer, ok = _integer_part(words, end - int_len, n_int)
+    ok &= _all_digits(frac) & (n_int + decimals > 0)  # at least one digit: '.' and '-' are no numbers
     values = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64)
     values /= _POW10[decimals]  # exact mantissa / exact power of ten: correctly rounded
     values *= 1.0 - 2.0 * minus
