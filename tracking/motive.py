@@ -272,6 +272,46 @@ def _describe(asset_of_col: dict[int, str], col: int, axis: list[str]) -> str:
     return f" ({asset_of_col[col]} {label})".rstrip() if col in asset_of_col else f" ({label})" if label else ""
 
 
+def _header_lines(text: bytes, where: str) -> tuple[list[list[str]], int]:
+    """The cells of every line up to the axis row 'Frame,Time...', and where the data begins."""
+    lines, pos = [], 0
+    while len(lines) < MAX_HEADER_LINES:
+        nl = text.find(b"\n", pos)
+        lines.append(_cells(text[pos: len(text) if nl < 0 else nl]))
+        pos = len(text) if nl < 0 else nl + 1
+        if (lines[-1] and lines[-1][0].strip() == "Frame") or nl < 0:
+            break
+    if not lines[-1] or lines[-1][0].strip() != "Frame":
+        raise TakeError(f"{where} line {len(lines)}: expected the column row 'Frame,Time (Seconds),...' "
+                        f"within the first {MAX_HEADER_LINES} lines, got {','.join(lines[-1])[:40]!r}")
+    return lines, pos
+
+
+def _group_columns(header: dict[str, list[str]], line_of: dict[str, int], axis: list[str], leading: set[int],
+                   where: str) -> tuple[dict[tuple[str, str], dict], dict[int, str]]:
+    """Asset columns grouped by (type, name), in file order; and a label for every column."""
+    ncols = len(axis)
+    groups: dict[tuple[str, str], dict] = {}
+    label: dict[int, str] = {}
+    for c in range(ncols):
+        kind, name, comp = header["type"][c], header["name"][c], header["component"][c]
+        if c in leading:
+            continue
+        if not kind:
+            if axis[c] or comp:
+                raise TakeError(f"{where} line {line_of['type']}, column {c + 1}: expected an asset type for "
+                                f"column {comp} {axis[c]}, got an empty cell")
+            continue  # padding
+        group = groups.setdefault((kind, name), {"id": header.get("id", [""] * ncols)[c],
+                                                 "parent": header.get("parent", [""] * ncols)[c] or None, "cols": []})
+        if any(comp == header["component"][k] and axis[c] == axis[k] for k in group["cols"]):
+            raise TakeError(f"{where} line {line_of['name']}, column {c + 1}: {kind} {name!r} appears twice "
+                            f"with the same columns")
+        group["cols"].append(c)
+        label[c] = f"{kind} {name!r} {comp}".rstrip()
+    return groups, label
+
+
 def parse_take(text: bytes, path: str | Path = "take.csv", *, length_units: str | None = None,
                euler_order: str | None = None) -> Take:
     """Parse the bytes of a Motive CSV export (see :func:`read_take`)."""
@@ -284,79 +324,43 @@ def parse_take(text: bytes, path: str | Path = "take.csv", *, length_units: str 
     if not cells0 or cells0[0].strip() != "Format Version":
         got = first[:40].decode("utf-8", "replace")
         raise TakeError(f"{where} line 1: expected a Motive CSV export starting 'Format Version,', got {got!r}")
-    # header lines up to the axis row 'Frame,Time...'
-    lines, pos = [], 0
-    while len(lines) < MAX_HEADER_LINES:
-        nl = text.find(b"\n", pos)
-        line = text[pos: len(text) if nl < 0 else nl]
-        lines.append(_cells(line))
-        pos = len(text) if nl < 0 else nl + 1
-        if lines[-1] and lines[-1][0].strip() == "Frame":
-            break
-        if nl < 0:
-            break
+    lines, pos = _header_lines(text, where)
     axis_line = len(lines)  # 1-based number of the axis row
     axis = [c.strip() for c in lines[-1]]
-    if not axis or axis[0] != "Frame":
-        raise TakeError(f"{where} line {axis_line}: expected the column row 'Frame,Time (Seconds),...' "
-                        f"within the first {MAX_HEADER_LINES} lines, got {','.join(axis)[:40]!r}")
+    ncols = len(axis)
     time_cols = [i for i, c in enumerate(axis) if c.lower().startswith("time") and c.lower() != "timecode"]
     if not time_cols:
         raise TakeError(f"{where} line {axis_line}: expected a 'Time' column after 'Frame', got {axis[:3]}")
     timecode_col = next((i for i, c in enumerate(axis) if c.lower() == "timecode"), None)
-    ncols = len(axis)
     header, line_of = _header_rows(list(enumerate(lines[1:-1], start=2)), where)
     for key, row in header.items():
-        extra = [c for c in row[ncols:] if c.strip()]
-        if extra:
-            raise TakeError(f"{where}: the {key} header row has {len(row)} cells, expected at most {ncols}")
+        if any(c.strip() for c in row[ncols:]):
+            raise TakeError(f"{where} line {line_of[key]}: the {key} row has {len(row)} cells, expected at most {ncols}")
         header[key] = [c.strip() for c in row] + [""] * (ncols - len(row))
     leading = {0, time_cols[0]} | ({timecode_col} if timecode_col is not None else set())
-
-    # group columns into assets: consecutive columns with the same type, name and ID
-    groups: dict[tuple[str, str], dict] = {}
-    asset_of_col: dict[int, str] = {}
-    for c in range(ncols):
-        if c in leading:
-            continue
-        kind, name = header["type"][c], header["name"][c]
-        if not kind:
-            if axis[c] or header["component"][c]:
-                raise TakeError(f"{where} line {line_of['type']}, column {c + 1}: expected an asset type for column "
-                                f"{header['component'][c]} {axis[c]}, got an empty cell")
-            continue  # padding
-        key = (kind, name)
-        if key not in groups:
-            groups[key] = {"id": header.get("id", [""] * ncols)[c], "parent": header.get("parent", [""] * ncols)[c] or None,
-                           "cols": []}
-        elif any(header["component"][c] == header["component"][k] and axis[c] == axis[k]
-                 for k in groups[key]["cols"]):
-            raise TakeError(f"{where} line {line_of['name']}, column {c + 1}: {kind} {name!r} appears twice with the same columns")
-        groups[key]["cols"].append(c)
-        asset_of_col[c] = f"{kind} {name!r} {header['component'][c]}".rstrip()
+    groups, label = _group_columns(header, line_of, axis, leading, where)
 
     rotation_cols = max((sum(header["component"][c] == "Rotation" for c in g["cols"]) for g in groups.values()),
                         default=4)
     meta = _metadata(cells0, where, length_units, euler_order, rotation_cols)
     scale = LENGTH_UNITS[meta.length_units.lower()][1]
 
-    numeric = [c for c in range(ncols) if c != timecode_col]
-    last = len(text)
+    last = len(text)  # end of the data, without trailing blank lines
     while last > pos and text[last - 1:last] in (b" ", b"\t", b"\r", b"\n"):
         last -= 1
     if last <= pos:
         raise TakeError(f"{where} line {axis_line + 1}: expected data rows after the header, got the end of the file")
-    clean_end = text.endswith(b"\n") and not text.endswith((b"\n\n", b"\n\r\n"))
-    body = text if clean_end else text.rstrip(b"\r\n\t ")  # parse_block adds the line end
+    body = text if text[last:] in (b"\n", b"\r\n") else text[:last]  # parse_block adds a line end
+    numeric = None if timecode_col is None else [c for c in range(ncols) if c != timecode_col]
     try:
-        data = parse_block(body, ncols, None if timecode_col is None else numeric, start=pos)
+        data = parse_block(body, ncols, numeric, start=pos)
     except BlockError as err:
         line = axis_line + 1 + err.row
         if err.column is None:
             got = int(err.text)
             hint = " (truncated row?)" if got < ncols else ""
             raise TakeError(f"{where} line {line}: expected {ncols} cells as in the header, got {got}{hint}") from None
-        raise TakeError(f"{where} line {line}, column {err.column + 1}{_describe(asset_of_col, err.column, axis)}: "
+        raise TakeError(f"{where} line {line}, column {err.column + 1}{_describe(label, err.column, axis)}: "
                         f"expected a number, got {err.text!r}") from None
 
     frames = data[:, 0]
@@ -369,7 +373,6 @@ def parse_take(text: bytes, path: str | Path = "take.csv", *, length_units: str 
     if timecode_col is not None:
         rows = body[pos:].decode("utf-8", "replace").splitlines()
         timecode = tuple(r.split(",")[timecode_col].strip() for r in rows if r.strip())
-
     assets = tuple(_build_asset(kind, name, g, header, axis, data, scale, meta, where)
                    for (kind, name), g in groups.items())
     return Take(path=path, meta=meta, frame=frame, time=frame / meta.export_fps, assets=assets, timecode=timecode)
