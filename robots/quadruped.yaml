@@ -25,7 +25,8 @@ geometry:
 ground:
   # Granular resistive force theory (gaits/mechanics/ground.py). Li, Zhang & Goldman,
   # Science 339:1408 (2013), Fourier fit of the stress per depth, poppy seeds loosely packed
-  # (the bed is fluidised before each run), N/cm^3, as tabulated in their supplement.
+  # (the bed is fluidised before each run), N/cm^3: their supplementary table's poppy-seed
+  # values as reproduced in public RFT implementations (not re-read from the original here).
   model: granular_rft
   params:
     a00_n_per_cm3: 0.051

@@ -55,6 +55,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
         ("static stability", f"{p.stability:.3f} of the cycle"),
         ("unstable instant", "yes (one side all in swing; stability counts as 0)" if p.unstable else "no"),
     ]
+    if robot.kind == "sidewinder":
+        rows.append(("note", "sidewinding goes mostly across the body axis: BL/cycle is the net translation"))
     if not p.converged:
         rows.append(("[yellow]warning[/]", "some force balances did not converge"))
     for k, v in rows:

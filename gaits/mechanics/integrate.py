@@ -39,11 +39,3 @@ def integrate(xi: np.ndarray, step: float) -> np.ndarray:
     for e in se2_exp(np.moveaxis(xi, -2, 0) * step):
         g = compose(g, e)
     return g
-
-
-def trajectory(xi: np.ndarray, step: float) -> np.ndarray:
-    """Poses after each step (m + 1, 3), starting at the identity (for plots)."""
-    out = [np.zeros(3)]
-    for e in se2_exp(xi * step):
-        out.append(compose(out[-1], e))
-    return np.array(out)

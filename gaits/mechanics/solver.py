@@ -44,10 +44,6 @@ class Solution:
                 f"{float(self.residual.max(initial=0.0)):.2e}, {self.iterations} iterations")
 
 
-class SolverError(RuntimeError):
-    """A balance that did not converge where the caller demanded it."""
-
-
 def _solve3(a, b, ridge):
     return np.linalg.solve(a + ridge[:, None, None] * np.eye(3), b[..., None])[..., 0]
 
