@@ -176,3 +176,30 @@ def test_no_contact_gives_zero_velocity():
     sol = solve(r, w, law([0.0, 0.0]))
     assert sol.contacts[0] == 0
     assert sol.xi[0] == pytest.approx([0, 0, 0])
+
+
+def test_balance_is_the_minimum_of_the_dissipation():
+    """Anisotropic law: the solution minimises the convex total dissipation (perturbations raise it)."""
+    from gaits.mechanics.solver import _Problem
+
+    kin, ground = _robot_batch("hexapod", n=16)
+    w = kin.shape_velocity(1.0, 1.0)
+    sol = solve(kin.r, w, ground)
+    p = _Problem.build(kin.r, w, ground)
+    eps = 1e-3 * p.speed
+    base = p.objective(sol.xi, eps)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        d = rng.normal(size=sol.xi.shape) * 1e-3 * p.speed[:, None]
+        assert (p.objective(sol.xi + d, eps) >= base - 1e-15 * np.abs(base)).all()
+
+
+def test_groups_of_feet_sliding_against_each_other_converge():
+    """Myriapod D = 0.45, Phi = 0.25: half the stance feet move forward, half back (a nearly
+    flat balance, where a plain Newton iteration stalled); all shapes must converge."""
+    from gaits.mechanics.connection import body_velocity, shape_grid
+    from gaits.mechanics.kinematics import Body
+
+    pc, pb = shape_grid(24)
+    sol = body_velocity(Body.from_robot(load_robot("myriapod")), 0.45, 0.25, pc.ravel(), pb.ravel())
+    assert sol.all_converged and np.isfinite(sol.xi).all()

@@ -4,13 +4,18 @@ For every shape of a batch, find xi = (xi_x, xi_y, xi_theta) in the body frame s
 the ground forces on the contacts balance:  sum F_k = 0,  sum r_k x F_k = 0, where contact k
 moves at v_k = (xi_x - xi_theta r_ky, xi_y + xi_theta r_kx) + w_k (w_k: shape-change velocity).
 
-* Isotropic laws: the balance is the stationarity of the convex dissipation
-  sum k_k sqrt(|v_k|^2 + eps^2); iteratively reweighted least squares (IRLS) minimises it.
-* Otherwise: damped Newton on the regularised balance, started from the viscous solution.
+Every ground law of ``ground`` is F = -dP/dv with a convex dissipation P, so the balance of a
+shape is the stationary point (the minimum) of the convex total dissipation sum_k P_k:
+
+* Isotropic laws: iteratively reweighted least squares (IRLS, majorise-minimise on that sum),
+  then damped Newton to polish the rows whose sticking contacts slow IRLS down.
+* Otherwise: damped Newton on the regularised balance, started from the viscous solution,
+  steps capped and backtracked on the dissipation (Armijo), IRLS as the fallback.
 
 eps is relative (``eps_rel`` times the RMS shape-change speed of the stance contacts of each
-shape), so scaling dPhi by lambda > 0 scales xi by exactly lambda. It is lowered in stages
-(continuation) down to ``eps_rel``. Every result says whether each shape converged.
+shape), so scaling dPhi by lambda > 0 scales xi by exactly lambda; one continuation stage at a
+larger eps precedes it. Every result says, per shape, whether the relative balance residual
+reached ``tol``.
 """
 
 from __future__ import annotations
