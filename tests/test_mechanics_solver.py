@@ -37,10 +37,10 @@ def test_rft_coefficient_form_symmetry_and_hand_values():
     ax, az = rft_alpha(np.pi / 2, 0.0, c)
     assert ax == pytest.approx(0.057 + 0.026 - 0.0)
     assert az == pytest.approx(0.051 - 0.047)
-    # Mirror symmetry of the fit: alpha_x(-beta, -gamma) = -alpha_x(beta, gamma) needs C-terms
-    # in cos and D10 in sin; check at an arbitrary point.
-    b, g = 0.3, -0.7
-    assert rft_alpha(-b, g, c)[0] != pytest.approx(rft_alpha(b, g, c)[0])  # genuinely beta-dependent
+    # A level plate dragged horizontally: C01 + C11 + C-11; and D10 sin(2 beta) at beta = pi/4.
+    assert rft_alpha(0.0, 0.0, c)[0] == pytest.approx(0.057 - 0.026 + 0.0)
+    ax45 = 0.057 * 1 + (-0.026) * np.cos(np.pi / 2) + 0.0 * np.cos(-np.pi / 2) + 0.025 * 1
+    assert rft_alpha(np.pi / 4, 0.0, c)[0] == pytest.approx(ax45)
 
 
 def test_rft_foot_depth_carries_its_weight_share():

@@ -72,7 +72,7 @@ class ContactLaw:
     """Resistance coefficients (n, K) [N] and unit axes (n, K, 2) of every contact of a batch.
 
     Swing contacts have all coefficients zero. ``isotropic`` is True when k_forward =
-    k_backward = k_n everywhere (then the balance is a convex minimisation: IRLS applies).
+    k_backward = k_n everywhere (the solver then uses IRLS rather than Newton).
     """
 
     k_forward: np.ndarray
