@@ -111,3 +111,27 @@ def test_cli_bad_files(tmp_path, capsys):
     p.write_text("t,L1.shoulder\n0,1\n0.1,oops\n")
     assert main(["fit", str(p), "--robot", "quadruped"]) == 3
     assert "a.csv line 3, column 2 (L1.shoulder): expected a number, got 'oops'" in capsys.readouterr().err
+
+
+def test_run_folder_keeps_the_streamed_cycles(tmp_path, capsys):
+    """A run log's present.csv has the ramp-in (t < 0) and ramp-out (after cycles / f): both left out."""
+    _, gait, t, angles = trajectories("quadruped", 0.75, 0.25, seconds=5.0)  # 4 cycles at 0.8 Hz
+    ramp_in = np.arange(-1.0, 0.0, 0.02)
+    ramp_out = np.arange(5.0, 6.0, 0.02)
+    t_all = np.concatenate([ramp_in, t, ramp_out])
+    still = {k: np.concatenate([np.zeros(ramp_in.size), v, np.full(ramp_out.size, v[-1])]) for k, v in angles.items()}
+    run = tmp_path / "run"
+    run.mkdir()
+    write_csv(run / "present.csv", t_all, still)
+    (run / "meta.json").write_text(json.dumps({"cycles": 4, "gait": {"freq_hz": 0.8, "D": 0.75, "phi": 0.25}}))
+    assert main(["fit", str(run), "--robot", "quadruped", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["D"]["value"] == pytest.approx(0.75, abs=0.01) and out["phi"]["value"] == pytest.approx(0.25, abs=0.01)
+    assert out["residual_deg"] == pytest.approx(0.5, rel=0.15)
+    # an explicit window on a plain CSV
+    write_csv(tmp_path / "plain.csv", t_all, still)
+    assert main(["fit", str(tmp_path / "plain.csv"), "--robot", "quadruped", "--from", "0", "--to", "5", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["D"]["value"] == pytest.approx(0.75, abs=0.01)
+    assert main(["fit", str(tmp_path / "plain.csv"), "--robot", "quadruped", "--from", "9"]) == 3
+    assert "expected samples in the time window [9, inf) s, got none (the file spans -1 to 5.98 s)" in \
+        capsys.readouterr().err

@@ -11,7 +11,9 @@ from rich.console import Console
 from rich.table import Table
 
 from robots import load_robot
+from tracking.errors import TakeError
 from tracking.fit import Estimate, fit_gait, read_trajectories
+from tracking.runmeta import gait_value, read_meta
 
 HELP = "estimate D, Phi_lat (eq. 3 fits of the shoulders) and phi_bc from joint-angle trajectories"
 
@@ -21,6 +23,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="CSV with a time column t (s) and joint columns in degrees named as in the robot "
                              "file (a run's present.csv; a run folder means its present.csv)")
     parser.add_argument("--robot", required=True, metavar="ROBOT", help="shipped robot name or YAML path")
+    parser.add_argument("--from", dest="t_from", type=float, default=None, metavar="S",
+                        help="fit samples from this time on (default: 0 for a run log, whose ramp-in has t < 0; "
+                             "else the first sample)")
+    parser.add_argument("--to", dest="t_to", type=float, default=None, metavar="S",
+                        help="fit samples before this time (default: the end of a run's streamed cycles, "
+                             "before its ramp-out; else the last sample)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
 
 
@@ -37,7 +45,18 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if path.is_dir():
         path = path / "present.csv"
     t, angles = read_trajectories(path)
-    result = fit_gait(robot, t, angles, where=path.name)
+    t_from, t_to = args.t_from, args.t_to
+    if (path.parent / "meta.json").exists():  # a run log: keep the streamed cycles only
+        meta = read_meta(path.parent)
+        t_from = 0.0 if t_from is None else t_from
+        if t_to is None and "cycles" in meta:
+            t_to = float(meta["cycles"]) / gait_value(meta, "freq_hz", path.parent)
+    lo, hi = (-math.inf if t_from is None else t_from), (math.inf if t_to is None else t_to)
+    keep = (t >= lo) & (t < hi)
+    if not keep.any():
+        raise TakeError(f"{path.name}: expected samples in the time window [{lo:g}, {hi:g}) s, got none "
+                        f"(the file spans {t[0]:g} to {t[-1]:g} s)")
+    result = fit_gait(robot, t[keep], {k: v[keep] for k, v in angles.items()}, where=path.name)
     if args.json:
         print(json.dumps(result.as_json()))
         return 0
