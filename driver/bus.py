@@ -562,6 +562,8 @@ class GoalWriter:
 
     def __call__(self, ticks) -> bool:
         ticks = np.asarray(ticks, dtype=np.int64)
+        if ticks.shape != (len(self.ids),):
+            raise ValueError(f"expected {len(self.ids)} goal ticks (IDs {self.ids}), got shape {ticks.shape}")
         bus, ok = self.bus, True
         for ph, address, size, index, lo, hi, frame in self.groups:
             values = np.clip(ticks[index], lo, hi)
