@@ -237,13 +237,18 @@ class Bus:
         return self._port
 
     def _sdk(self, op: str, fn: Callable, *args):
-        """Call an SDK function on the port; a vanished port becomes AdapterUnplugged."""
+        """Call an SDK function on the port; a vanished port becomes AdapterUnplugged.
+
+        The SDK's ``is_using`` flag is cleared whatever happens: an exception (an unplugged
+        port, a KeyboardInterrupt) inside an SDK call leaves it set, and every later call,
+        the torque-off on close included, would then fail with "Port is in use"."""
         port = self._require_port(op)
         try:
             return fn(port, *args)
         except _PORT_ERRORS as exc:
-            port.is_using = False
             raise AdapterUnplugged(self.port_name, op, str(exc)) from None
+        finally:
+            port.is_using = False
 
     def _raise_for(self, servo_id: int, op: str, protocol: float, result: int, error: int,
                    model: ServoModel | None = None) -> None:

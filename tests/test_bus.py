@@ -145,7 +145,9 @@ def test_read_health_reports_voltage_temperature_and_faults(quadruped):
         assert set(faulty) == {3, 10}
 
 
-@pytest.mark.parametrize("servo_id, kind, protocol", [(3, "overload", 2.0), (10, "overheating", 1.0)])
+@pytest.mark.parametrize("servo_id, kind, protocol", [
+    (3, "overload", 2.0), (5, "overheating", 2.0), (7, "input_voltage", 2.0),
+    (10, "overload", 1.0), (10, "overheating", 1.0), (10, "input_voltage", 1.0)])
 def test_hardware_error_in_a_status_packet_is_typed(quadruped, servo_id, kind, protocol):
     with VirtualBus.from_robot(quadruped, Faults(hardware_error=(servo_id, kind, 0.0))) as vb, \
             Bus(vb.port, quadruped) as bus:
@@ -154,8 +156,9 @@ def test_hardware_error_in_a_status_packet_is_typed(quadruped, servo_id, kind, p
         assert (info.value.servo, info.value.flags, info.value.protocol) == (servo_id, (kind,), protocol)
         assert f"servo {servo_id}" in str(info.value) and "read present_position" in str(info.value)
         with pytest.raises(ServoHardwareError):
-            bus.torque(True)  # the fault also shut its torque off: the read-back reports it
-        assert not vb.servo(servo_id).torque_enabled
+            bus.torque(True)  # the read-back of Torque Enable reports the fault too
+        # the default Shutdown masks turn torque off on overload and overheating, not on voltage
+        assert vb.servo(servo_id).torque_enabled is (kind == "input_voltage")
 
 
 def test_silent_servo_is_a_timeout_naming_servo_operation_and_sdk_words(quadruped):
@@ -216,6 +219,21 @@ def test_unplugged_adapter_is_typed_and_close_survives_it(quadruped):
             bus.read_positions()
         bus.close()  # tries torque off, then closes: no exception
         assert not bus.is_open
+
+
+def test_torque_off_on_close_works_after_an_interrupted_sdk_call(quadruped):
+    with VirtualBus.from_robot(quadruped) as vb:
+        bus = Bus(vb.port, quadruped).open()
+        bus.torque(True)
+
+        def interrupted(port, *args):  # Ctrl-C lands while the SDK holds the port
+            port.is_using = True
+            raise KeyboardInterrupt
+
+        with pytest.raises(KeyboardInterrupt):
+            bus._sdk("read", interrupted)
+        bus.close()
+        assert not any(s.torque_enabled for s in vb.servos)
 
 
 def test_port_errors_are_one_line():
