@@ -242,8 +242,9 @@ def _with_clamp(gait: Gait, over: dict) -> Gait:
 
 def _gm_phase_offset(robot: Robot, D: float, phi: float) -> tuple[float, str]:
     try:
-        from gaits.mechanics.predict import gm_phase_offset
+        from gaits.mechanics.predict import gm_optimum
     except ImportError:
-        raise GaitError("body mode 'gm' needs the geometric-mechanics model, which is not available yet; "
-                        "use --body rule or --phase-offset") from None
-    return float(gm_phase_offset(robot, D, phi)), "gm: maximises predicted forward displacement per cycle"
+        raise GaitError("body mode 'gm' needs the geometric-mechanics model (gaits.mechanics), which is not "
+                        "installed; use --body rule or --phase-offset") from None
+    optimum = gm_optimum(robot, D, phi)
+    return float(optimum.phase_offset), optimum.source

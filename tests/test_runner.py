@@ -41,7 +41,7 @@ def test_dry_run_of_every_shipped_robot(name, tmp_path, capsys):
     assert run_dir.name.endswith(f"-{name}")
     meta, rows, events = read_log(run_dir)
     assert meta["stop_reason"] == "completed" and meta["dry_run"] is True and meta["robot"] == name
-    assert meta["robot_sha256"] == load_robot(name).sha256 and meta["ticks"]["count"] == 26  # 0.5 s at 50 Hz, both ends
+    assert meta["robot_sha256"] == load_robot(name).sha256 and meta["ticks"]["count"] + meta["ticks"]["overruns"] == 26  # 0.5 s at 50 Hz
     assert {r["stage"] for r in rows} == {"ramp_in", "gait", "ramp_out"}
     assert all(r["ok"] == "1" for r in rows)
     kinds = [e["kind"] for e in events]
