@@ -89,7 +89,8 @@ def bench_sync_write(n: int) -> None:
             vb.drain()
             landed.append(time.perf_counter() - t)
             host.append(t1 - t)
-        assert [vb.servo(i).goal_position for i in ids] == [int(t) for t in np.clip(frames[-1], 0, 1023)]
+        lo, hi = np.array([j.tick_limits for j in robot.joints]).T
+        assert [vb.servo(i).goal_position for i in ids] == [int(t) for t in np.clip(frames[-1], lo, hi)]
         # emulator cost of one packet, without the pty: decode + execute
         packet = wire.instruction2(wire.BROADCAST_ID, 0x83, bytes([30, 0, 2, 0]) + b"".join(
             bytes([i, 0, 2]) for i in ids))
