@@ -18,6 +18,7 @@ the word arithmetic stay in cache. (Decoding pieces on two threads did not help 
 
 from __future__ import annotations
 
+import mmap
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -96,8 +97,7 @@ def _decode_fixed(words, minus, end, length, decimals: int):
         integer, ok_rest = _integer_part(words, end[rest] - (decimals + 1), n_int[rest])
         ok[rest] = ok[rest] & ok_rest & _all_digits(frac)
         values[rest] = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64)
-    values /= _POW10[decimals]  # exact mantissa / exact power of ten: correctly rounded
-    values *= 1.0 - 2.0 * minus
+    values /= np.where(minus, -_POW10[decimals], _POW10[decimals])  # exact / exact: correctly rounded
     return values, ok
 
 
@@ -184,7 +184,7 @@ def _guess_decimals(first_line: bytes) -> int:
     return max(set(counts), key=counts.count) if counts else 6
 
 
-def parse_block(text: bytes, ncols: int, columns: Sequence[int] | None = None, start: int = 0) -> np.ndarray:
+def parse_block(text: bytes | mmap.mmap, ncols: int, columns: Sequence[int] | None = None, start: int = 0) -> np.ndarray:
     """Rows of ``ncols`` comma-separated cells, ``text[start:]`` -> (rows, ncols) float64.
 
     Empty cells are NaN. ``columns`` limits parsing to those columns (the others stay NaN: e.g.
@@ -194,8 +194,9 @@ def parse_block(text: bytes, ncols: int, columns: Sequence[int] | None = None, s
     """
     first_eol = text.find(b"\n", start)
     crlf = first_eol > start and text[first_eol - 1:first_eol] == b"\r"
-    if not text.endswith(b"\n"):
-        text = text + (b"\r\n" if crlf else b"\n")
+    if text[-1:] != b"\n":
+        text = bytes(text[start:]) + (b"\r\n" if crlf else b"\n")
+        start = 0
     cuts = [start]
     while cuts[-1] < len(text):
         nl = text.find(b"\n", cuts[-1] + _PIECE)
@@ -203,11 +204,10 @@ def parse_block(text: bytes, ncols: int, columns: Sequence[int] | None = None, s
     first_eol = text.find(b"\n", start)
     decimals = _guess_decimals(text[start:first_eol])
     cols = None if columns is None else np.asarray(columns, dtype=np.intp)
-    view = memoryview(text)
-
-    results = [_parse_piece(view[a:b], ncols, cols, decimals, crlf) for a, b in zip(cuts, cuts[1:])]
-    for k, (_, err) in enumerate(results):
-        if err is not None:
-            err.row += text.count(b"\n", start, cuts[k])
-            raise err
+    with memoryview(text) as view:  # released before the caller closes a mapping
+        results = [_parse_piece(view[a:b], ncols, cols, decimals, crlf) for a, b in zip(cuts, cuts[1:])]
+        for k, (_, err) in enumerate(results):
+            if err is not None:
+                err.row += bytes(view[start:cuts[k]]).count(b"\n")
+                raise err
     return np.ascontiguousarray(results[0][0]) if len(results) == 1 else np.concatenate([r for r, _ in results])

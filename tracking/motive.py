@@ -16,6 +16,8 @@ cell is NaN; time is Frame / Export Frame Rate (the Time column is rounded in so
 from __future__ import annotations
 
 import csv
+import mmap
+import os
 import re
 from dataclasses import dataclass, field
 from datetime import datetime
@@ -177,10 +179,14 @@ def read_take(path: str | Path, *, length_units: str | None = None, euler_order:
     ``euler_order`` overrides ``Rotation Type`` for Euler exports."""
     path = Path(path)
     try:
-        text = path.read_bytes()
+        with open(path, "rb") as f:
+            if os.fstat(f.fileno()).st_size == 0:
+                return parse_take(b"", path, length_units=length_units, euler_order=euler_order)
+            # mapped, not read: the parser copies what it needs, piece by piece
+            with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as text:
+                return parse_take(text, path, length_units=length_units, euler_order=euler_order)
     except OSError as err:
         raise TakeError(f"{path}: cannot read ({err.strerror or err})") from None
-    return parse_take(text, path, length_units=length_units, euler_order=euler_order)
 
 
 def _cells(line: bytes) -> list[str]:
@@ -312,14 +318,15 @@ def _group_columns(header: dict[str, list[str]], line_of: dict[str, int], axis: 
     return groups, label
 
 
-def parse_take(text: bytes, path: str | Path = "take.csv", *, length_units: str | None = None,
+def parse_take(text: bytes | mmap.mmap, path: str | Path = "take.csv", *, length_units: str | None = None,
                euler_order: str | None = None) -> Take:
-    """Parse the bytes of a Motive CSV export (see :func:`read_take`)."""
+    """Parse the bytes (or a read-only mapping) of a Motive CSV export (see :func:`read_take`)."""
     path = Path(path)
     where = path.name
-    if text.startswith(b"\xef\xbb\xbf"):
-        text = text[3:]
-    first = text[: text.find(b"\n")] if b"\n" in text else text
+    if text[:3] == b"\xef\xbb\xbf":
+        text = bytes(text[3:])
+    eol = text.find(b"\n")
+    first = text[: eol if eol >= 0 else len(text)]
     cells0 = _cells(first)
     if not cells0 or cells0[0].strip() != "Format Version":
         got = first[:40].decode("utf-8", "replace")
