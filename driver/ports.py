@@ -13,6 +13,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 ADAPTERS = {(0x0403, 0x6014): "U2D2", (0x0403, 0x6001): "USB2Dynamixel"}
+# Makes 1 ms permanent for every FTDI adapter (e.g. /etc/udev/rules.d/99-dynamixel.rules).
+UDEV_RULE = 'ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", ATTR{latency_timer}="1"'
 SYSFS = Path("/sys/bus/usb-serial/devices")
 
 

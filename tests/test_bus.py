@@ -287,6 +287,7 @@ def test_ports_command_warns_with_the_exact_command(monkeypatch, capsys):
     out = capsys.readouterr().out
     assert "U2D2" in out and "USB2Dynamixel" in out and "Arduino" not in out
     assert "echo 1 | sudo tee /sys/bus/usb-serial/devices/ttyUSB0/latency_timer" in out.replace("\n", "")
+    assert 'ATTR{latency_timer}="1"' in out.replace("\n", "")
     assert main(["ports", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["latency_ms"] for r in rows] == [16, 1] and rows[1]["advice"] is None

@@ -8,7 +8,7 @@ import json
 from rich.console import Console
 from rich.table import Table
 
-from driver.ports import latency_advice, list_ports
+from driver.ports import UDEV_RULE, latency_advice, list_ports
 
 HELP = "list U2D2 / USB2Dynamixel adapters and check their latency timers"
 
@@ -35,8 +35,10 @@ def run(args: argparse.Namespace, console: Console) -> int:
         latency = "–" if p.latency_ms is None else f"{p.latency_ms} ms"
         table.add_row(p.device, p.adapter or "–", usb, p.description, latency if p.latency_ok else f"[red]{latency}[/]")
     console.print(table)
-    for p in ports:
-        advice = latency_advice(p.device, p.latency_ms)
-        if advice:
-            console.print(f"[yellow]warning:[/] {advice}", highlight=False, soft_wrap=True)
+    slow = [p for p in ports if latency_advice(p.device, p.latency_ms)]
+    for p in slow:
+        console.print(f"[yellow]warning:[/] {latency_advice(p.device, p.latency_ms)}", highlight=False, soft_wrap=True)
+    if slow:
+        console.print(f"to keep 1 ms across replugs, add this udev rule: {UDEV_RULE}", highlight=False,
+                      soft_wrap=True, markup=False)
     return 0
