@@ -11,7 +11,7 @@ another layout go through a second vectorised decoder that finds each cell's '.'
 neither decodes (exponents, ``nan``, more digits) is converted one cell at a time with
 ``float``, so any number Python reads is accepted.
 
-The block is cut at line ends into pieces of a quarter megabyte, so that the temporaries of
+The block is cut at line ends into pieces of half a megabyte, so that the temporaries of
 the word arithmetic stay in cache. (Decoding pieces on two threads did not help on the shared
 2-core machine, see benchmarks/README.md.)
 """
@@ -39,7 +39,7 @@ _FILL = _Z30 & ~_KEEP  # '0' characters where bytes are not kept
 _POW10 = 10.0 ** np.arange(9)
 _POW10_INT = (10 ** np.arange(9)).astype(np.uint64)
 _PAD = 16  # bytes before a piece so that every cell has two whole words before its end
-_PIECE = 1 << 18
+_PIECE = 1 << 19
 _SEPARATOR = np.zeros(256, dtype=bool)
 _SEPARATOR[[10, 13, 44]] = True
 
