@@ -58,7 +58,7 @@ def test_analyze_table_and_plot_with_model_line(take_file, tmp_path, capsys):
     assert main(["analyze", str(take_file), "--robot", "hexapod", "--run", str(d), "--plot", str(png)]) == 0
     out = capsys.readouterr().out
     assert "dropped: tracking gap" in out and "BL/cycle" in out and "0.3000 ± 0.0000" in out
-    assert "without the model line" not in out
+    assert "model line:" in out and "BL/cycle predicted for the run's gait" in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
 
 

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 from rich.console import Console
 from rich.table import Table
 
+from gaitrun.errors import GaitrunError
+from gaits.mechanics.predict import predict
 from robots import load_robot
 from tracking.cycles import Analysis, analyze
 from tracking.gaps import DEFAULT_MAX_GAP_S
@@ -57,20 +58,20 @@ def _rigid_body(take: Take, asked: str | None, robot_default: str | None) -> tup
     return None, ""
 
 
-def _prediction(robot, meta: dict | None, where) -> float | None:
-    """Model BL/cycle of the run's gait, if the mechanics model is available and the gait known."""
-    if meta is None:
-        return None
+def _prediction(robot, meta: dict | None) -> tuple[float | None, str]:
+    """(model BL/cycle of the run's gait, or None and why not) for the plot's model line."""
+    gait = meta.get("gait") if meta else None
+    if not isinstance(gait, dict) or gait.get("D") is None or gait.get("phi") is None:
+        return None, "plot without the model line (it needs --run with the gait's D and phi)"
+    offset = gait.get("phase_offset")
     try:
-        from gaits.mechanics.predict import predict
-    except ImportError:
-        return None
-    D, phi = gait_value(meta, "D", where), gait_value(meta, "phi", where)
-    body = meta["gait"].get("body")
-    offset = meta["gait"].get("phase_offset")
-    if body == "none" or offset is None:
-        return predict(robot, D, phi, body="none").bl_per_cycle
-    return predict(robot, D, phi, phase_offset=float(offset)).bl_per_cycle
+        if gait.get("body") == "none" or offset is None:
+            p = predict(robot, float(gait["D"]), float(gait["phi"]), body="none")
+        else:
+            p = predict(robot, float(gait["D"]), float(gait["phi"]), phase_offset=float(offset))
+    except (GaitrunError, TypeError, ValueError) as err:
+        return None, f"plot without the model line: {err}"
+    return p.bl_per_cycle, f"model line: {p.bl_per_cycle:.4f} BL/cycle predicted for the run's gait"
 
 
 def _table(a: Analysis, console: Console) -> None:
@@ -134,12 +135,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if args.plot:
         from tracking.plots import plot_analysis
 
-        predicted = _prediction(robot, meta, args.run)
+        predicted, note = _prediction(robot, meta)
         plot_analysis(result, args.plot, predicted_bl_per_cycle=predicted)
-        if predicted is None:
-            notes.append("plot without the model line (it needs --run with the gait's D and phi)")
-        elif not math.isfinite(predicted):
-            notes.append("the model gave no finite prediction for this gait")
+        notes.append(note)
     if args.json:
         print(json.dumps(result.summary()))
         return 0
