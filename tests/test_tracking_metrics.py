@@ -202,3 +202,21 @@ def test_rigid_body_choice_and_errors():
 def test_angle_stats_by_hand():
     assert angle_stats(np.array([1.0, -3.0, np.nan])) == {"mean_abs": 2.0, "sd": 2.0, "max_abs": 3.0}
     assert angle_stats(np.array([np.nan])) == {"mean_abs": None, "sd": None, "max_abs": None}
+
+
+def test_real_fixtures_orientation_and_gap_fill():
+    from test_tracking_motive import fixture
+    from tracking import read_take
+
+    # 1.21: a rigid body at rest with W = -1, i.e. the identity rotation (q and -q are one rotation)
+    rb = read_take(fixture("motive-1.21-quaternion-120fps.csv")).asset("Rigid Body 1")
+    rpy = roll_pitch_yaw(rb.rotation)
+    assert np.nanmax(np.abs(rpy)) < 0.1
+    # 1.23: frame 4 blank -> a 2-frame span (1/60 s), filled; the body sits still on the floor
+    take = read_take(fixture("motive-1.23-quaternion-dropout.csv"))
+    res = analyze(take, freq_hz=1.0, body_length_m=0.3)
+    assert res.filled_frames == 1 and res.dropped == () and len(res.cycles) == 4
+    assert all(abs(c.bl) < 0.005 and abs(c.yaw_deg) < 0.1 for c in res.cycles)
+    # its quaternion (-0.0086, -0.649, -0.0016, -0.760): about 81 deg about +Y, nearly level
+    yaw = Rotation.from_quat(take.asset("ernesto_body").rotation[0]).as_rotvec()
+    assert abs(res.yaw_deg[0] % 360 - np.degrees(yaw[1]) % 360) < 1.0
