@@ -9,7 +9,7 @@ from gaits import Gait, make_gait
 from robots import Robot, load_robot
 
 
-def _fraction(text: str) -> float:
+def fraction(text: str) -> float:
     """A number, also written as a fraction (``2/3``) for ripple and wave gaits."""
     try:
         if "/" in text:
@@ -20,7 +20,7 @@ def _fraction(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number or a fraction like 2/3, got {text!r}") from None
 
 
-def _radians(text: str) -> float:
+def radians(text: str) -> float:
     """Radians, also as a multiple of pi (``-0.75pi``, ``pi/2``)."""
     t = text.strip().lower().replace("π", "pi")
     try:
@@ -42,18 +42,28 @@ def add_robot_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("robot", metavar="ROBOT", help="shipped robot name (quadruped, hexapod, ...) or a YAML path")
 
 
-def add_gait_arguments(parser: argparse.ArgumentParser, body_modes=("none", "rule", "gm")) -> None:
-    """ROBOT --D --phi --body --phase-offset --freq --allow-clamp."""
+def add_gait_parameters(parser: argparse.ArgumentParser) -> None:
+    """ROBOT --D --phi (the Hildebrand parameters; defaults from the robot file)."""
     add_robot_argument(parser)
-    parser.add_argument("--D", type=_fraction, default=None, metavar="D",
+    parser.add_argument("--D", type=fraction, default=None, metavar="D",
                         help="duty factor in (0, 1) (default: the robot file's)")
-    parser.add_argument("--phi", type=_fraction, default=None, metavar="PHI",
+    parser.add_argument("--phi", type=fraction, default=None, metavar="PHI",
                         help="lateral phase lag in [0, 1) (default: the robot file's)")
-    parser.add_argument("--body", choices=body_modes, default=None,
+
+
+def add_body_arguments(parser: argparse.ArgumentParser) -> None:
+    """--body --phase-offset (body-leg coordination)."""
+    parser.add_argument("--body", choices=("none", "rule", "gm"), default=None,
                         help="body-leg coordination: none (straight back), rule (-(phi+1/2)pi), gm "
-                             "(geometric mechanics); default: the robot file's")
-    parser.add_argument("--phase-offset", type=_radians, default=None, metavar="RAD",
+                             "(geometric mechanics optimum); default: the robot file's")
+    parser.add_argument("--phase-offset", type=radians, default=None, metavar="RAD",
                         help="explicit body-leg phase offset phi_0 in rad (phase_b = phase_c + phi_0)")
+
+
+def add_gait_arguments(parser: argparse.ArgumentParser) -> None:
+    """Everything that builds a gait to command: parameters, coordination, --freq, --allow-clamp."""
+    add_gait_parameters(parser)
+    add_body_arguments(parser)
     parser.add_argument("--freq", type=float, default=None, metavar="HZ", help="gait frequency (default: robot file)")
     parser.add_argument("--allow-clamp", action="store_true",
                         help="clamp setpoints beyond the joint limits instead of refusing (clamping is reported)")

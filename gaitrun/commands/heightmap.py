@@ -7,7 +7,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from gaitrun.commands.predict import add_model_arguments
+from gaitrun.options import add_gait_parameters
 from gaitrun.errors import GaitrunError
 from gaits.mechanics.heightmap import heightmap
 from robots import load_robot
@@ -16,7 +16,7 @@ HELP = "draw the forward height function on the (phase_c, phase_b) torus with th
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_model_arguments(parser)
+    add_gait_parameters(parser)
     parser.add_argument("--grid", type=int, default=64, metavar="N", help="N x N torus grid (default 64)")
     parser.add_argument("--out", type=Path, default=None, metavar="FILE",
                         help="PNG to write (default: ROBOT_heightmap.png in the current folder)")

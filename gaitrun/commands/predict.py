@@ -9,29 +9,16 @@ import math
 from rich.console import Console
 from rich.table import Table
 
-from gaitrun.options import _fraction, _radians, add_robot_argument
+from gaitrun.options import add_body_arguments, add_gait_parameters
 from gaits.mechanics.predict import predict
 from robots import load_robot
 
 HELP = "predict a gait's displacement per cycle (BL/cycle) and static stability (geometric mechanics)"
 
 
-def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """ROBOT --D --phi (shared by predict and heightmap)."""
-    add_robot_argument(parser)
-    parser.add_argument("--D", type=_fraction, default=None, metavar="D",
-                        help="duty factor in (0, 1) (default: the robot file's)")
-    parser.add_argument("--phi", type=_fraction, default=None, metavar="PHI",
-                        help="lateral phase lag in [0, 1) (default: the robot file's)")
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_model_arguments(parser)
-    parser.add_argument("--body", choices=("none", "rule", "gm"), default=None,
-                        help="body-leg coordination: none (straight back), rule (-(phi+1/2)pi), gm "
-                             "(geometric mechanics optimum); default: the robot file's")
-    parser.add_argument("--phase-offset", type=_radians, default=None, metavar="RAD",
-                        help="explicit body-leg phase offset phi_0 in rad (phase_b = phase_c + phi_0)")
+    add_gait_parameters(parser)
+    add_body_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
