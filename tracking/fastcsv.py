@@ -101,6 +101,12 @@ def _decode_fixed(words, minus, end, length, decimals: int):
     return values, ok
 
 
+def _decode_integers(words, end, length):
+    """Cells of 1 to 8 digits, no sign."""
+    integer, ok = _integer_part(words, end, length)
+    return integer.astype(np.float64), ok & (length > 0)
+
+
 def _decode_any(words, minus, end, length):
     """Cells with 0..7 decimals, each its own (integers included)."""
     n = np.minimum(length, 8)
@@ -155,6 +161,9 @@ def _parse_piece(piece: memoryview, ncols: int, cols, decimals: int, crlf: bool)
     length = ends - starts
     minus = b[starts] == 45
     values, ok = _decode_fixed(words, minus, ends, length, decimals)
+    if cols is None:  # the first column holds Motive's frame numbers: plain integers
+        first = slice(0, None, per_row)
+        values[first], ok[first] = _decode_integers(words, ends[first], length[first])
     empty = length == 0
     np.copyto(values, np.nan, where=empty)
     ok |= empty
