@@ -6,7 +6,8 @@ little-endian 8-byte word that ends it (two words when the integer part does not
 the fraction) and decoded with SWAR digit arithmetic in numpy (the "eight digits at once"
 trick of fast float parsers). The value is the exact integer mantissa (at most 8 integer and
 7 fractional digits) over a power of ten, so it is correctly rounded: identical to
-``float(text)``. The common case assumes the number of decimals of the first row; cells with
+``float(text)``. The common case assumes the number of decimals of the first row (and plain
+integers in the first column, Motive's frame numbers); cells with
 another layout go through a second vectorised decoder that finds each cell's '.', and what
 neither decodes (exponents, ``nan``, more digits) is converted one cell at a time with
 ``float``, so any number Python reads is accepted.
