@@ -22,12 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from gaits.hildebrand import shoulder_angle
+from gaits.hildebrand import TWO_PI, shoulder_angle
 from robots.description import Robot
 from tracking.errors import TakeError
 from tracking.fastcsv import BlockError, parse_block
 
-TWO_PI = 2.0 * np.pi
 MIN_SAMPLES_PER_CYCLE = 8
 
 
