@@ -3,7 +3,8 @@
 For each rate: tick lateness p50/p99/max, overruns, and the phase error of the last gait tick
 (in ticks), with the virtual bus in this process (as `--dry-run` runs it) and in a separate
 process (as a real adapter would be: the bus does not compete for this interpreter).
-Also the wire-time limit of a real 1 Mbps bus from the packet sizes (../shared/hardware.md).
+A first block runs the scheduler with an empty tick: the machine's own wake-up jitter, the
+floor under every other figure. Also the wire-time limit of a real 1 Mbps bus from the packet sizes (../shared/hardware.md).
 
 Run: python benchmarks/bench_runner.py [--seconds 10] [--rates 100,200,400,800]
 """
@@ -19,6 +20,7 @@ import tempfile
 
 from rich.console import Console
 
+from driver.scheduler import Scheduler
 from driver.virtual import VirtualBus
 from gaitrun.experiment import Experiment, RunOptions
 from gaits import make_gait
@@ -50,6 +52,13 @@ def measure(robot, rate: float, seconds: float, where: str) -> dict:
             "expected": int(rate * seconds) + 1}
 
 
+def machine_floor(rate: float, seconds: float) -> dict:
+    """The same Scheduler with an empty tick: what this machine's sleep/wake jitter alone costs."""
+    sched = Scheduler(rate)
+    sched.run(seconds, lambda t: None)
+    return sched.stats.summary()
+
+
 def wire_limit_hz(n: int, size: int = 2) -> tuple[float, float]:
     """Highest sync-write rate of a 1 Mbps bus (10 us per byte): Protocol 2.0 and 1.0 packet sizes."""
     p2 = 14 + n * (1 + size)
@@ -66,6 +75,10 @@ def main() -> None:
     print(f"myriapod, 23 XL-320, {args.seconds:g} s of gait per rate, health polling 1 Hz")
     print(f"{'bus':<11} {'rate':>5} {'ticks':>6} {'overruns':>8} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} "
           f"{'phase err':>9} {'bus err':>7}")
+    for rate in (float(r) for r in args.rates.split(",")):
+        m = machine_floor(rate, args.seconds)
+        print(f"{'empty tick':<11} {rate:>5.0f} {m['count']:>6} {m['overruns']:>8} {m['lateness_ms_p50']:>7.3f} "
+              f"{m['lateness_ms_p99']:>7.3f} {m['lateness_ms_max']:>7.2f} {'':>9} {'':>7}")
     for where in ("in-process", "external"):
         for rate in (float(r) for r in args.rates.split(",")):
             m = measure(robot, rate, args.seconds, where)
