@@ -93,6 +93,10 @@ class Experiment:
         self.log: RunLog | None = None
         self.current = neutral_pose(robot)  # last commanded pose (deg)
         self.t_gait0: float | None = None
+        self.writer: Callable[[np.ndarray], bool] | None = None  # set once torque is on
+        self.ticks_csv = self.present_csv = None
+        self._last_phase = 0.0
+        self._ticks_before_gait = 0
         self._next_readback = math.inf
         self._next_health = math.inf
         self._read_cost = 0.002
@@ -213,15 +217,13 @@ class Experiment:
 
     def _ramp_out_after_interrupt(self, bus: Bus) -> None:
         self.log.event("interrupted", "ramping to neutral, then torque off")
-        if not hasattr(self, "writer"):
+        if self.writer is None:
             return  # interrupted before torque on: nothing to ramp
         t_offset = (self.clock() - self.t_gait0) if self.t_gait0 is not None else 0.0
         self._ramp("ramp_out", self.current, neutral_pose(self.robot), self.opt.ramp_out_s, t_offset=t_offset,
-                   phase_c=getattr(self, "_last_phase", 0.0), interruptible=False)
+                   phase_c=self._last_phase, interruptible=False)
 
     # -- ticks ---------------------------------------------------------------------------
-    _last_phase = 0.0
-
     def _send(self, t: float, stage: str, phase_c: float, angles: np.ndarray) -> None:
         angles = np.clip(angles, self.lo, self.hi)  # never beyond a joint limit, whatever the source
         ok = self.writer(self.gait.angles_to_ticks(angles))

@@ -194,3 +194,39 @@ def test_second_sigint_disables_torque_at_once(tmp_path):
     assert meta["stop_reason"] == "interrupted" and "hard_stop" in kinds
     ramp_out = [r for r in rows if r["stage"] == "ramp_out"]
     assert len(ramp_out) < 50  # the 1 s ramp (100 ticks) was cut short
+
+
+def test_real_hardware_asks_before_torque_and_refusal_moves_nothing(tmp_path):
+    robot = load_robot("quadruped")
+    gait = make_gait(robot, 0.75, 0.25, freq_hz=2.0)
+    asked = []
+    with VirtualBus.from_robot(robot) as vb:
+        options = RunOptions(log_dir=tmp_path, dry_run=False, quiet=True, cycles=1, ramp_in_min_s=0.2)
+        refuse = Experiment(robot, gait, options, Console(quiet=True), confirm=lambda s: asked.append(s) or False)
+        result = refuse.run(vb.port)
+        assert result.exit_code == 1 and "not confirmed" in result.stop_reason
+        assert all(len(s.goal_log) == 0 and not s.torque_enabled for s in vb.servos)
+        # the question lists every joint that will move, with its ID and model
+        assert all(f"{j.name:<12} id {j.id:>3} {j.model}" in asked[0] for j in robot.joints)
+        accept = Experiment(robot, gait, options, Console(quiet=True), confirm=lambda s: True)
+        assert accept.run(vb.port).exit_code == 0
+        # --yes skips the question (a confirm that fails the test if called)
+        yes = RunOptions(log_dir=tmp_path, dry_run=False, yes=True, quiet=True, cycles=1, ramp_in_min_s=0.2)
+        assert Experiment(robot, gait, yes, Console(quiet=True), confirm=pytest.fail).run(vb.port).exit_code == 0
+
+
+def test_port_defaults_to_the_one_adapter(monkeypatch, capsys):
+    import driver.ports
+    from driver.ports import PortInfo
+
+    def fake(found):
+        return lambda all_ports=False, **kw: list(found)
+
+    monkeypatch.setattr(driver.ports, "list_ports", fake([]))
+    assert main(["hexapod", "--yes"]) == 1
+    assert "no U2D2/USB2Dynamixel adapter found; pass --port PATH" in capsys.readouterr().err
+    two = [PortInfo("/dev/ttyUSB0", "U2D2", 0x0403, 0x6014, "", None, 1),
+           PortInfo("/dev/ttyUSB1", "USB2Dynamixel", 0x0403, 0x6001, "", None, 1)]
+    monkeypatch.setattr(driver.ports, "list_ports", fake(two))
+    assert main(["hexapod", "--yes"]) == 1
+    assert "several adapters found (/dev/ttyUSB0, /dev/ttyUSB1); choose one with --port" in capsys.readouterr().err
