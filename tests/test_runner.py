@@ -230,3 +230,20 @@ def test_port_defaults_to_the_one_adapter(monkeypatch, capsys):
     monkeypatch.setattr(driver.ports, "list_ports", fake(two))
     assert main(["hexapod", "--yes"]) == 1
     assert "several adapters found (/dev/ttyUSB0, /dev/ttyUSB1); choose one with --port" in capsys.readouterr().err
+
+
+def test_gm_body_mode_is_recorded_in_the_run_log(tmp_path):
+    from gaits.mechanics.predict import gm_phase_offset
+
+    code = main(["hexapod", "--D", "0.5", "--phi", "0.3", "--body", "gm", "--dry-run", "--cycles", "1", "--freq", "2",
+                 "--log-dir", str(tmp_path), "--quiet"])
+    assert code == 0
+    (run_dir,) = tmp_path.iterdir()
+    meta, rows, _ = read_log(run_dir)
+    phi0 = gm_phase_offset(load_robot("hexapod"), 0.5, 0.3)
+    assert meta["gait"]["body"] == "gm" and meta["gait"]["phase_offset"] == pytest.approx(phi0)
+    assert "maximises predicted travel" in meta["gait"]["phase_offset_source"]
+    gait_rows = [r for r in rows if r["stage"] == "gait"]
+    for r in gait_rows[:20]:
+        wrapped = (float(r["phase_b"]) - float(r["phase_c"]) - phi0 + math.pi) % (2 * math.pi) - math.pi
+        assert abs(wrapped) < 1e-5
