@@ -56,14 +56,12 @@ class Scheduler:
         self.stats = TickStats()
 
     def run(self, duration_s: float, tick: Callable[[float], None], *, start: float | None = None,
-            include_end: bool = True, idle: Callable[[float], None] | None = None,
+            idle: Callable[[float], None] | None = None,
             should_stop: Callable[[], bool] = lambda: False) -> float:
-        """Stream ticks at k/rate for k = 0 .. floor(duration * rate) (the last at the end when
-        ``include_end``); returns the start time used so consecutive stages can share a clock."""
+        """Stream ticks at k/rate for k = 0 .. floor(duration * rate), so a stage ends on its
+        final pose; returns the start time used so consecutive stages can share a clock."""
         t0 = self.clock() if start is None else start
         last = math.floor(duration_s * self.rate_hz + 1e-9)
-        if not include_end and last * self.period >= duration_s - 1e-12:
-            last -= 1
         k = 0
         while k <= last:
             if should_stop():
