@@ -255,6 +255,9 @@ def test_parse_block_large_block_in_pieces():
     values[rng.random(values.shape) < 0.05] = np.nan
     text = "\n".join(",".join("" if np.isnan(v) else f"{v:.6f}" for v in row) for row in values)
     np.testing.assert_array_equal(parse_block(text.encode(), 7), values)
+    with pytest.raises(BlockError) as err:  # a bad cell in the last piece: row counted over all pieces
+        parse_block(text.encode() + b"\n1,2,3,4,x,6,7", 7)
+    assert (err.value.row, err.value.column, err.value.text) == (40_000, 4, "x")
 
 
 @pytest.mark.parametrize("cell", [".", "-", "-.", "1.2.3", "1-2", "--1", "0x10", "1,5"])

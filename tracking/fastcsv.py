@@ -12,14 +12,16 @@ another layout go through a second vectorised decoder that finds each cell's '.'
 neither decodes (exponents, ``nan``, more digits) is converted one cell at a time with
 ``float``, so any number Python reads is accepted.
 
-The block is cut at line ends into pieces of half a megabyte, so that the temporaries of
-the word arithmetic stay in cache. (Decoding pieces on two threads did not help on the shared
-2-core machine, see benchmarks/README.md.)
+The block is cut at line ends into pieces of a megabyte, so that the temporaries of the word
+arithmetic stay in cache, and the pieces are decoded on two threads: numpy releases the GIL
+inside each whole-piece operation, so the threads overlap (see benchmarks/README.md).
 """
 
 from __future__ import annotations
 
 import mmap
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -40,7 +42,8 @@ _FILL = _Z30 & ~_KEEP  # '0' characters where bytes are not kept
 _POW10 = 10.0 ** np.arange(9)
 _POW10_INT = (10 ** np.arange(9)).astype(np.uint64)
 _PAD = 16  # bytes before a piece so that every cell has two whole words before its end
-_PIECE = 1 << 19
+_PIECE = 1 << 20
+_THREADS = min(2, os.cpu_count() or 1)  # measured on 2 cores; more untested
 _SEPARATOR = np.zeros(256, dtype=bool)
 _SEPARATOR[[10, 13, 44]] = True
 
@@ -194,6 +197,15 @@ def _guess_decimals(first_line: bytes) -> int:
     return max(set(counts), key=counts.count) if counts else 6
 
 
+def _map(fn, items) -> list:
+    """``[fn(x) for x in items]``, on ``_THREADS`` threads when there is more than one item."""
+    items = list(items)
+    if len(items) < 2 or _THREADS < 2:
+        return [fn(x) for x in items]
+    with ThreadPoolExecutor(_THREADS) as pool:
+        return list(pool.map(fn, items))
+
+
 def parse_block(text: bytes | mmap.mmap, ncols: int, columns: Sequence[int] | None = None, start: int = 0) -> np.ndarray:
     """Rows of ``ncols`` comma-separated cells, ``text[start:]`` -> (rows, ncols) float64.
 
@@ -215,7 +227,8 @@ def parse_block(text: bytes | mmap.mmap, ncols: int, columns: Sequence[int] | No
     decimals = _guess_decimals(text[start:first_eol])
     cols = None if columns is None else np.asarray(columns, dtype=np.intp)
     with memoryview(text) as view:  # released before the caller closes a mapping
-        results = [_parse_piece(view[a:b], ncols, cols, decimals, crlf) for a, b in zip(cuts, cuts[1:])]
+        # each piece's view lives only during its call: a live slice would keep the mapping open
+        results = _map(lambda ab: _parse_piece(view[ab[0]:ab[1]], ncols, cols, decimals, crlf), zip(cuts, cuts[1:]))
         for k, (_, err) in enumerate(results):
             if err is not None:
                 err.row += bytes(view[start:cuts[k]]).count(b"\n")
