@@ -35,6 +35,10 @@ _K06 = _U(0x0606060606060606)
 _K33 = _U(0x3333333333333333)
 _K01 = _U(0x0101010101010101)
 _K80 = _U(0x8080808080808080)
+_K0F = _U(0x0F0F0F0F0F0F0F0F)
+# _eight_digits' steps: (factor, shift, mask) joining 1-, 2- then 4-digit groups
+_JOIN = ((_U(10 << 8 | 1), _U(8), _U(0x00FF00FF00FF00FF)), (_U(100 << 16 | 1), _U(16), _U(0x0000FFFF0000FFFF)),
+         (_U(10000 << 32 | 1), _U(32), None))
 _DOTS = _U(0x2E2E2E2E2E2E2E2E)
 # _KEEP[k]: the k most significant bytes of a little-endian word, i.e. its LAST k characters.
 _KEEP = np.array([((1 << 64) - 1) ^ ((1 << (8 * (8 - k))) - 1) for k in range(9)], dtype=np.uint64)
@@ -44,8 +48,6 @@ _POW10_INT = (10 ** np.arange(9)).astype(np.uint64)
 _PAD = 16  # bytes before a piece so that every cell has two whole words before its end
 _PIECE = 1 << 20
 _THREADS = min(2, os.cpu_count() or 1)  # measured on 2 cores; more untested
-_SEPARATOR = np.zeros(256, dtype=bool)
-_SEPARATOR[[10, 13, 44]] = True
 
 
 @dataclass
@@ -63,11 +65,17 @@ class BlockError(ValueError):
 
 
 def _eight_digits(v: np.ndarray) -> np.ndarray:
-    """8 ASCII digits per word (first character most significant) -> their integer value."""
-    v = v - _Z30
-    v = (v * _U(10) + (v >> _U(8))) & _U(0x00FF00FF00FF00FF)
-    v = (v * _U(100) + (v >> _U(16))) & _U(0x0000FFFF0000FFFF)
-    return (v * _U(10000) + (v >> _U(32))) & _U(0xFFFFFFFF)
+    """8 ASCII digits per word (first character most significant) -> their integer value.
+
+    Each step joins neighbouring groups of digits with one multiply, in place:
+    ``(group * 10**k << s) + next group``, shifted down by ``s`` and masked."""
+    v = v & _K0F  # a fresh array: '0'..'9' -> 0..9
+    for factor, shift, mask in _JOIN:
+        v *= factor
+        v >>= shift
+        if mask:
+            v &= mask
+    return v
 
 
 def _all_digits(v: np.ndarray) -> np.ndarray:
@@ -132,13 +140,17 @@ def _decode_any(words, minus, end, length):
 
 
 def _cell_ends(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Offsets of every ',', '\\r' and '\\n', and those bytes. So a '\\r\\n' line end closes the
-    row's last cell and an empty extra one. No other character below '-' belongs in a number:
-    one comparison finds the separators, and the rare other such characters are filtered out."""
+    """Offsets of every ',', '\\r' and '\\n', and which of them are '\\n'. So a '\\r\\n' line end
+    closes the row's last cell and an empty extra one. No other character below '-' belongs in a
+    number: one comparison finds the separators, and the rare other such characters are
+    filtered out (counting the three separators is cheaper than a table look-up per byte)."""
     ends = np.flatnonzero(b < 45)
     seps = b[ends]
-    separator = _SEPARATOR[seps]
-    return (ends, seps) if separator.all() else (ends[separator], seps[separator])
+    newline, comma, cr = seps == 10, seps == 44, seps == 13
+    if np.count_nonzero(newline) + np.count_nonzero(comma) + np.count_nonzero(cr) == seps.size:
+        return ends, newline
+    keep = newline | comma | cr
+    return ends[keep], newline[keep]
 
 
 def _parse_piece(piece: memoryview, ncols: int, cols, decimals: int, crlf: bool):
@@ -148,10 +160,10 @@ def _parse_piece(piece: memoryview, ncols: int, cols, decimals: int, crlf: bool)
     buf[_PAD:] = piece
     b = np.frombuffer(buf, np.uint8)
     words = np.ndarray(shape=(len(buf) - 7,), dtype="<u8", buffer=buf, strides=(1,))  # word at every byte
-    ends, seps = _cell_ends(b[_PAD:])
+    ends, newline = _cell_ends(b[_PAD:])
     ends += _PAD
     per_row = ncols + crlf  # a CRLF line end adds an empty cell between its two bytes
-    counts = np.diff(np.flatnonzero(seps == 10), prepend=-1)
+    counts = np.diff(np.flatnonzero(newline), prepend=-1)
     if counts.size == 0 or np.any(counts != per_row):
         row = int(np.flatnonzero(counts != per_row)[0]) if counts.size else 0
         return None, BlockError(row, None, str(int(counts[row]) - crlf if counts.size else 0))
