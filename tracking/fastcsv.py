@@ -153,9 +153,11 @@ def _cell_ends(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ends[keep], newline[keep]
 
 
-def _parse_piece(piece: memoryview, ncols: int, cols, decimals: int, crlf: bool):
-    """Whole lines -> (values, error or None). The piece is copied behind ``_PAD`` bytes so that
-    every cell can be read as the words that end it."""
+def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: bool) -> BlockError | None:
+    """Whole lines -> their rows of ``out`` (one per line, filled in place) and the first error or
+    None. The piece is copied behind ``_PAD`` bytes so that every cell can be read as the words
+    that end it. With ``cols``, only those columns of ``out`` are written."""
+    ncols = out.shape[1]
     buf = bytearray(_PAD + len(piece))
     buf[_PAD:] = piece
     b = np.frombuffer(buf, np.uint8)
@@ -166,7 +168,7 @@ def _parse_piece(piece: memoryview, ncols: int, cols, decimals: int, crlf: bool)
     counts = np.diff(np.flatnonzero(newline), prepend=-1)
     if counts.size == 0 or np.any(counts != per_row):
         row = int(np.flatnonzero(counts != per_row)[0]) if counts.size else 0
-        return None, BlockError(row, None, str(int(counts[row]) - crlf if counts.size else 0))
+        return BlockError(row, None, str(int(counts[row]) - crlf if counts.size else 0))
     starts = np.empty_like(ends)
     starts[0] = _PAD
     starts[1:] = ends[:-1] + 1
@@ -194,12 +196,17 @@ def _parse_piece(piece: memoryview, ncols: int, cols, decimals: int, crlf: bool)
             except ValueError:
                 ncell = per_row if cols is None else len(cols)
                 col = i % ncell if cols is None else cols[i % ncell]
-                return None, BlockError(int(i // ncell), int(col), text)
+                return BlockError(int(i // ncell), int(col), text)
     if cols is None:
-        return values.reshape(shape)[:, :ncols], None
-    out = np.full((counts.size, ncols), np.nan)
-    out[:, cols] = values.reshape(counts.size, len(cols))
-    return out, None
+        out[...] = values.reshape(shape)[:, :ncols]  # while the piece's values are still in cache
+    else:
+        out[:, cols] = values.reshape(counts.size, len(cols))
+    return None
+
+
+def _count_lines(piece: memoryview) -> int:
+    """Number of '\\n' in the piece: its rows, so that every piece knows where its rows go."""
+    return int(np.count_nonzero(np.frombuffer(piece, np.uint8) == 10))
 
 
 def _guess_decimals(first_line: bytes) -> int:
@@ -238,11 +245,15 @@ def parse_block(text: bytes | mmap.mmap, ncols: int, columns: Sequence[int] | No
     first_eol = text.find(b"\n", start)
     decimals = _guess_decimals(text[start:first_eol])
     cols = None if columns is None else np.asarray(columns, dtype=np.intp)
+    pieces = list(zip(cuts, cuts[1:]))
     with memoryview(text) as view:  # released before the caller closes a mapping
         # each piece's view lives only during its call: a live slice would keep the mapping open
-        results = _map(lambda ab: _parse_piece(view[ab[0]:ab[1]], ncols, cols, decimals, crlf), zip(cuts, cuts[1:]))
-        for k, (_, err) in enumerate(results):
-            if err is not None:
-                err.row += bytes(view[start:cuts[k]]).count(b"\n")
-                raise err
-    return np.ascontiguousarray(results[0][0]) if len(results) == 1 else np.concatenate([r for r, _ in results])
+        first_row = np.cumsum([0] + _map(lambda ab: _count_lines(view[ab[0]:ab[1]]), pieces))
+        out = np.empty((first_row[-1], ncols)) if cols is None else np.full((first_row[-1], ncols), np.nan)
+        errors = _map(lambda k: _parse_piece(view[slice(*pieces[k])], out[first_row[k]:first_row[k + 1]], cols,
+                                             decimals, crlf), range(len(pieces)))
+    for k, err in enumerate(errors):
+        if err is not None:
+            err.row += int(first_row[k])
+            raise err
+    return out
