@@ -30,9 +30,7 @@ import numpy as np
 _U = np.uint64
 _ONES = _U(0xFFFFFFFFFFFFFFFF)
 _Z30 = _U(0x3030303030303030)
-_KF0 = _U(0xF0F0F0F0F0F0F0F0)
-_K06 = _U(0x0606060606060606)
-_K33 = _U(0x3333333333333333)
+_K46 = _U(0x4646464646464646)
 _K01 = _U(0x0101010101010101)
 _K80 = _U(0x8080808080808080)
 _K0F = _U(0x0F0F0F0F0F0F0F0F)
@@ -79,34 +77,42 @@ def _eight_digits(v: np.ndarray) -> np.ndarray:
 
 
 def _all_digits(v: np.ndarray) -> np.ndarray:
-    return ((v & _KF0) | (((v + _K06) & _KF0) >> _U(4))) == _K33
+    """Whether all 8 bytes are '0'..'9': below '0' borrows in ``v - '0'``, above '9' carries
+    into the top bit in ``v + 0x46`` (or shows it in ``v - '0'``); the lowest failing byte sets its
+    top bit before any carry reaches a higher one."""
+    return (((v - _Z30) | (v + _K46)) & _K80) == _U(0)
 
 
 def _integer_part(words, int_end, n_int):
     """The integer formed by the ``n_int`` (0..8) digits that end at ``int_end``, and a digit check."""
     keep = _ONES << ((8 - n_int) * 8).astype(np.uint64)
-    hi = words[int_end - 8]
+    hi = words[int_end]
     hi = (hi & keep) | (_Z30 & ~keep)
     return _eight_digits(hi), _all_digits(hi) & (n_int >= 0) & (n_int <= 8)
 
 
 def _decode_fixed(words, minus, end, length, decimals: int):
     """Cells with exactly ``decimals`` digits after a '.' (Motive's usual layout)."""
-    lo = words[end - 8]  # [..integer digits, '.', fraction digits]
-    ok = ((lo >> _U(8 * (7 - decimals))) & _U(0xFF)) == _U(0x2E)
-    n_int = length - (decimals + 1) - minus
+    lo = words[end]  # [..integer digits, '.', fraction digits]
+    dot = _U(8 * (7 - decimals))
+    ok = (lo & (_U(0xFF) << dot)) == (_U(0x2E) << dot)
     room = 7 - decimals  # integer digits that share the last word with the fraction
     # cells whose integer part fills the rest of the word (metres: one digit): drop the '.' and
     # read the word. A shorter cell leaves a separator or sign in the word, which fails the
     # digit test and goes to _decode_any.
     below = _U((1 << (8 * room)) - 1)
-    digits = (lo & ~((below << _U(8)) | _U(0xFF))) | ((lo & below) << _U(8)) | _U(0x30)
+    digits = lo & ~((below << _U(8)) | _U(0xFF))  # the fraction digits
+    lo &= below  # the integer digits,
+    lo <<= _U(8)  # moved up over the '.'
+    digits |= lo
+    digits |= _U(0x30)  # and a leading '0': in place, no temporaries
     ok &= _all_digits(digits)
     values = _eight_digits(digits).astype(np.float64)
-    rest = np.flatnonzero(n_int > room)  # longer integer parts: two words
+    rest = np.flatnonzero(length - minus > 8)  # longer integer parts (than ``room``): two words
     if rest.size:
-        frac = (lo[rest] & _KEEP[decimals]) | _FILL[decimals]
-        integer, ok_rest = _integer_part(words, end[rest] - (decimals + 1), n_int[rest])
+        frac = (words[end[rest]] & _KEEP[decimals]) | _FILL[decimals]
+        n_int = length[rest] - (decimals + 1) - minus[rest]
+        integer, ok_rest = _integer_part(words, end[rest] - (decimals + 1), n_int)
         ok[rest] = ok[rest] & ok_rest & _all_digits(frac)
         values[rest] = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64)
     values /= np.where(minus, -_POW10[decimals], _POW10[decimals])  # exact / exact: correctly rounded
@@ -122,7 +128,7 @@ def _decode_integers(words, end, length):
 def _decode_any(words, minus, end, length):
     """Cells with 0..7 decimals, each its own (integers included)."""
     n = np.minimum(length, 8)
-    lo = (words[end - 8] & _KEEP[n]) | _FILL[n]
+    lo = (words[end] & _KEEP[n]) | _FILL[n]
     x = lo ^ _DOTS  # a '.' becomes a zero byte; locate the lowest zero byte
     z = (x - _K01) & ~x & _K80
     has_dot = z != 0
@@ -160,17 +166,17 @@ def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: 
     ncols = out.shape[1]
     buf = bytearray(_PAD + len(piece))
     buf[_PAD:] = piece
-    b = np.frombuffer(buf, np.uint8)
-    words = np.ndarray(shape=(len(buf) - 7,), dtype="<u8", buffer=buf, strides=(1,))  # word at every byte
-    ends, newline = _cell_ends(b[_PAD:])
-    ends += _PAD
+    b = np.frombuffer(buf, np.uint8)[_PAD:]
+    # words[e]: the little-endian word of the 8 bytes before offset e of the piece
+    words = np.ndarray(shape=(len(piece) + 1,), dtype="<u8", buffer=buf, offset=_PAD - 8, strides=(1,))
+    ends, newline = _cell_ends(b)
     per_row = ncols + crlf  # a CRLF line end adds an empty cell between its two bytes
     counts = np.diff(np.flatnonzero(newline), prepend=-1)
     if counts.size == 0 or np.any(counts != per_row):
         row = int(np.flatnonzero(counts != per_row)[0]) if counts.size else 0
         return BlockError(row, None, str(int(counts[row]) - crlf if counts.size else 0))
     starts = np.empty_like(ends)
-    starts[0] = _PAD
+    starts[0] = 0
     starts[1:] = ends[:-1] + 1
     shape = (counts.size, per_row)
     if cols is not None:
@@ -190,7 +196,7 @@ def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: 
         v2, ok2 = _decode_any(words, minus[redo], ends[redo], length[redo])
         values[redo] = v2
         for i in redo[~ok2]:
-            text = bytes(buf[starts[i]:ends[i]]).decode("utf-8", "replace")
+            text = bytes(piece[starts[i]:ends[i]]).decode("utf-8", "replace")
             try:
                 values[i] = float(text)
             except ValueError:
