@@ -115,7 +115,8 @@ def _decode_fixed(words, minus, end, length, decimals: int):
         integer, ok_rest = _integer_part(words, end[rest] - (decimals + 1), n_int)
         ok[rest] = ok[rest] & ok_rest & _all_digits(frac)
         values[rest] = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64)
-    values /= np.where(minus, -_POW10[decimals], _POW10[decimals])  # exact / exact: correctly rounded
+    # exact / exact ±10**decimals: correctly rounded (the scale by arithmetic: np.where is slower)
+    values /= minus * (-2 * _POW10[decimals]) + _POW10[decimals]
     return values, ok
 
 
@@ -164,9 +165,10 @@ def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: 
     None. The piece is copied behind ``_PAD`` bytes so that every cell can be read as the words
     that end it. With ``cols``, only those columns of ``out`` are written."""
     ncols = out.shape[1]
-    buf = bytearray(_PAD + len(piece))
-    buf[_PAD:] = piece
-    b = np.frombuffer(buf, np.uint8)[_PAD:]
+    buf = np.empty(_PAD + len(piece), np.uint8)  # not a bytearray: zero-filling one costs more than the copy
+    buf[:_PAD] = 0
+    b = buf[_PAD:]
+    b[:] = np.frombuffer(piece, np.uint8)
     # words[e]: the little-endian word of the 8 bytes before offset e of the piece
     words = np.ndarray(shape=(len(piece) + 1,), dtype="<u8", buffer=buf, offset=_PAD - 8, strides=(1,))
     ends, newline = _cell_ends(b)
