@@ -63,11 +63,12 @@ class BlockError(ValueError):
 
 
 def _eight_digits(v: np.ndarray) -> np.ndarray:
-    """8 ASCII digits per word (first character most significant) -> their integer value.
+    """8 ASCII digits per word (first character most significant) -> their integer value, in
+    ``v`` itself (in place: a fresh megabyte per operation would leave the cache).
 
-    Each step joins neighbouring groups of digits with one multiply, in place:
+    Each step joins neighbouring groups of digits with one multiply:
     ``(group * 10**k << s) + next group``, shifted down by ``s`` and masked."""
-    v = v & _K0F  # a fresh array: '0'..'9' -> 0..9
+    v &= _K0F  # '0'..'9' -> 0..9
     for factor, shift, mask in _JOIN:
         v *= factor
         v >>= shift
@@ -80,7 +81,10 @@ def _all_digits(v: np.ndarray) -> np.ndarray:
     """Whether all 8 bytes are '0'..'9': below '0' borrows in ``v - '0'``, above '9' carries
     into the top bit in ``v + 0x46`` (or shows it in ``v - '0'``); the lowest failing byte sets its
     top bit before any carry reaches a higher one."""
-    return (((v - _Z30) | (v + _K46)) & _K80) == _U(0)
+    test = v - _Z30
+    test |= v + _K46
+    test &= _K80
+    return test == _U(0)
 
 
 def _integer_part(words, int_end, n_int):
@@ -88,7 +92,8 @@ def _integer_part(words, int_end, n_int):
     keep = _ONES << ((8 - n_int) * 8).astype(np.uint64)
     hi = words[int_end]
     hi = (hi & keep) | (_Z30 & ~keep)
-    return _eight_digits(hi), _all_digits(hi) & (n_int >= 0) & (n_int <= 8)
+    ok = _all_digits(hi) & (n_int >= 0) & (n_int <= 8)
+    return _eight_digits(hi), ok
 
 
 def _decode_fixed(words, minus, end, length, decimals: int):
@@ -179,7 +184,7 @@ def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: 
         return BlockError(row, None, str(int(counts[row]) - crlf if counts.size else 0))
     starts = np.empty_like(ends)
     starts[0] = 0
-    starts[1:] = ends[:-1] + 1
+    np.add(ends[:-1], 1, out=starts[1:])
     shape = (counts.size, per_row)
     if cols is not None:
         ends = ends.reshape(shape)[:, cols].ravel()
