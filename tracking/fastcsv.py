@@ -96,8 +96,9 @@ def _integer_part(words, int_end, n_int):
     return _eight_digits(hi), ok
 
 
-def _decode_fixed(words, minus, end, length, decimals: int):
-    """Cells with exactly ``decimals`` digits after a '.' (Motive's usual layout)."""
+def _decode_fixed(words, minus, end, length, decimals: int, out=None):
+    """Cells with exactly ``decimals`` digits after a '.' (Motive's usual layout) -> (values, ok),
+    the values written to ``out`` when given."""
     lo = words[end]  # [..integer digits, '.', fraction digits]
     dot = _U(8 * (7 - decimals))
     ok = (lo & (_U(0xFF) << dot)) == (_U(0x2E) << dot)
@@ -112,17 +113,16 @@ def _decode_fixed(words, minus, end, length, decimals: int):
     digits |= lo
     digits |= _U(0x30)  # and a leading '0': in place, no temporaries
     ok &= _all_digits(digits)
-    values = _eight_digits(digits).astype(np.float64)
+    mantissa = _eight_digits(digits)
     rest = np.flatnonzero(length - minus > 8)  # longer integer parts (than ``room``): two words
     if rest.size:
         frac = (words[end[rest]] & _KEEP[decimals]) | _FILL[decimals]
         n_int = length[rest] - (decimals + 1) - minus[rest]
         integer, ok_rest = _integer_part(words, end[rest] - (decimals + 1), n_int)
         ok[rest] = ok[rest] & ok_rest & _all_digits(frac)
-        values[rest] = (integer * _POW10_INT[decimals] + _eight_digits(frac)).astype(np.float64)
-    # exact / exact ±10**decimals: correctly rounded (the scale by arithmetic: np.where is slower)
-    values /= minus * (-2 * _POW10[decimals]) + _POW10[decimals]
-    return values, ok
+        mantissa[rest] = integer * _POW10_INT[decimals] + _eight_digits(frac)
+    # exact mantissa / exact ±10**decimals: correctly rounded (the scale by arithmetic: np.where is slower)
+    return np.divide(mantissa, minus * (-2 * _POW10[decimals]) + _POW10[decimals], out=out), ok
 
 
 def _decode_integers(words, end, length):
@@ -166,10 +166,10 @@ def _cell_ends(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: bool) -> BlockError | None:
-    """Whole lines -> their rows of ``out`` (one per line, filled in place) and the first error or
-    None. The piece is copied behind ``_PAD`` bytes so that every cell can be read as the words
-    that end it. With ``cols``, only those columns of ``out`` are written."""
-    ncols = out.shape[1]
+    """Whole lines -> their rows of ``out`` (one per line, one column per cell including the empty
+    one a CRLF line end adds; filled in place) and the first error or None. The piece is copied
+    behind ``_PAD`` bytes so that every cell can be read as the words that end it. With ``cols``,
+    only those columns of ``out`` are written."""
     buf = np.empty(_PAD + len(piece), np.uint8)  # not a bytearray: zero-filling one costs more than the copy
     buf[:_PAD] = 0
     b = buf[_PAD:]
@@ -177,7 +177,7 @@ def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: 
     # words[e]: the little-endian word of the 8 bytes before offset e of the piece
     words = np.ndarray(shape=(len(piece) + 1,), dtype="<u8", buffer=buf, offset=_PAD - 8, strides=(1,))
     ends, newline = _cell_ends(b)
-    per_row = ncols + crlf  # a CRLF line end adds an empty cell between its two bytes
+    per_row = out.shape[1]  # a CRLF line end adds an empty cell between its two bytes
     counts = np.diff(np.flatnonzero(newline), prepend=-1)
     if counts.size == 0 or np.any(counts != per_row):
         row = int(np.flatnonzero(counts != per_row)[0]) if counts.size else 0
@@ -191,7 +191,7 @@ def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: 
         starts = starts.reshape(shape)[:, cols].ravel()
     length = ends - starts
     minus = b[starts] == 45
-    values, ok = _decode_fixed(words, minus, ends, length, decimals)
+    values, ok = _decode_fixed(words, minus, ends, length, decimals, out.reshape(-1) if cols is None else None)
     if cols is None:  # the first column holds Motive's frame numbers: plain integers
         first = slice(0, None, per_row)
         values[first], ok[first] = _decode_integers(words, ends[first], length[first])
@@ -210,9 +210,7 @@ def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: 
                 ncell = per_row if cols is None else len(cols)
                 col = i % ncell if cols is None else cols[i % ncell]
                 return BlockError(int(i // ncell), int(col), text)
-    if cols is None:
-        out[...] = values.reshape(shape)[:, :ncols]  # while the piece's values are still in cache
-    else:
+    if cols is not None:
         out[:, cols] = values.reshape(counts.size, len(cols))
     return None
 
@@ -262,11 +260,12 @@ def parse_block(text: bytes | mmap.mmap, ncols: int, columns: Sequence[int] | No
     with memoryview(text) as view:  # released before the caller closes a mapping
         # each piece's view lives only during its call: a live slice would keep the mapping open
         first_row = np.cumsum([0] + _map(lambda ab: _count_lines(view[ab[0]:ab[1]]), pieces))
-        out = np.empty((first_row[-1], ncols)) if cols is None else np.full((first_row[-1], ncols), np.nan)
+        shape = (first_row[-1], ncols + crlf)
+        out = np.empty(shape) if cols is None else np.full(shape, np.nan)
         errors = _map(lambda k: _parse_piece(view[slice(*pieces[k])], out[first_row[k]:first_row[k + 1]], cols,
                                              decimals, crlf), range(len(pieces)))
     for k, err in enumerate(errors):
         if err is not None:
             err.row += int(first_row[k])
             raise err
-    return out
+    return out[:, :ncols]
