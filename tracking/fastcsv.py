@@ -178,14 +178,13 @@ def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: 
     words = np.ndarray(shape=(len(piece) + 1,), dtype="<u8", buffer=buf, offset=_PAD - 8, strides=(1,))
     ends, newline = _cell_ends(b)
     per_row = out.shape[1]  # a CRLF line end adds an empty cell between its two bytes
-    counts = np.diff(np.flatnonzero(newline), prepend=-1)
-    if counts.size == 0 or np.any(counts != per_row):
-        row = int(np.flatnonzero(counts != per_row)[0]) if counts.size else 0
-        return BlockError(row, None, str(int(counts[row]) - crlf if counts.size else 0))
+    rows = out.shape[0]  # the piece's '\\n' count: every row has per_row cells when each per_row-th is one
+    if rows == 0 or newline.size != rows * per_row or not newline[per_row - 1::per_row].all():
+        return _row_length_error(newline, per_row, crlf)
     starts = np.empty_like(ends)
     starts[0] = 0
     np.add(ends[:-1], 1, out=starts[1:])
-    shape = (counts.size, per_row)
+    shape = (rows, per_row)
     if cols is not None:
         ends = ends.reshape(shape)[:, cols].ravel()
         starts = starts.reshape(shape)[:, cols].ravel()
@@ -211,8 +210,15 @@ def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: 
                 col = i % ncell if cols is None else cols[i % ncell]
                 return BlockError(int(i // ncell), int(col), text)
     if cols is not None:
-        out[:, cols] = values.reshape(counts.size, len(cols))
+        out[:, cols] = values.reshape(rows, len(cols))
     return None
+
+
+def _row_length_error(newline: np.ndarray, per_row: int, crlf: bool) -> BlockError:
+    """The first row of a piece that has not ``per_row`` cells (``newline``: which cells end a line)."""
+    counts = np.diff(np.flatnonzero(newline), prepend=-1)
+    row = int(np.flatnonzero(counts != per_row)[0]) if counts.size else 0
+    return BlockError(row, None, str(int(counts[row]) - crlf if counts.size else 0))
 
 
 def _count_lines(piece: memoryview) -> int:
