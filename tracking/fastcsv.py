@@ -178,7 +178,7 @@ def _parse_piece(piece: memoryview, out: np.ndarray, cols, decimals: int, crlf: 
     words = np.ndarray(shape=(len(piece) + 1,), dtype="<u8", buffer=buf, offset=_PAD - 8, strides=(1,))
     ends, newline = _cell_ends(b)
     per_row = out.shape[1]  # a CRLF line end adds an empty cell between its two bytes
-    rows = out.shape[0]  # the piece's '\\n' count: every row has per_row cells when each per_row-th is one
+    rows = out.shape[0]  # the piece's line count: every row has per_row cells when each per_row-th ends a line
     if rows == 0 or newline.size != rows * per_row or not newline[per_row - 1::per_row].all():
         return _row_length_error(newline, per_row, crlf)
     starts = np.empty_like(ends)
@@ -248,7 +248,8 @@ def parse_block(text: bytes | mmap.mmap, ncols: int, columns: Sequence[int] | No
     Empty cells are NaN. ``columns`` limits parsing to those columns (the others stay NaN: e.g.
     a TimeCode). Lines end in '\\n' or '\\r\\n' (as the first line does); a missing last line end
     is supplied. Raises :class:`BlockError` for a row with another number of cells or a cell
-    that is not a number.
+    that is not a number. With CRLF line ends the result is a view that leaves out a last column
+    (the empty cell between '\\r' and '\\n').
     """
     first_eol = text.find(b"\n", start)
     crlf = first_eol > start and text[first_eol - 1:first_eol] == b"\r"
