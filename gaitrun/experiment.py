@@ -88,6 +88,8 @@ class Experiment:
         self.interrupts = 0
         self.bus_errors = 0
         self.read_errors = 0
+        self.reads_deferred = 0
+        self._retries = 2
         self.scheduler = Scheduler(options.rate_hz, clock=clock)
         self.display = RunDisplay(console, options.cycles, enabled=not options.quiet)
         self.log: RunLog | None = None
@@ -161,10 +163,12 @@ class Experiment:
                 self._torque_off(bus, log)
                 stats = self.scheduler.stats.summary()
                 log.close(stop_reason, ticks=stats, bus_errors=self.bus_errors, read_errors=self.read_errors,
+                          reads_deferred=self.reads_deferred,
                           phase_error_ticks=self._phase_error_ticks())
         return RunResult(log.path, stop_reason, code, stats)
 
     def _torque_off(self, bus: Bus, log: RunLog) -> None:
+        bus.retries = self._retries  # retry again for torque off and its read-back
         try:
             bus.close()  # disables torque first
             log.event("torque_off", "torque disabled on every servo")
@@ -188,6 +192,7 @@ class Experiment:
                 raise GaitrunError("not confirmed: nothing moved (pass --yes to skip the question)")
         bus.torque(True)
         log.event("torque_on", "torque enabled")
+        self._retries, bus.retries = bus.retries, 0  # while streaming a failed read is counted, not retried: the next one tries again
         self.writer = bus.prepare_goal_writer(self.ids)
         header = ["t", "stage", *gait.columns, "ok"]
         per_cycle = max(1, int(round(opt.rate_hz / gait.freq_hz)))
@@ -270,23 +275,44 @@ class Experiment:
 
     # -- readback and health, in the slack between ticks -------------------------------
     def _idle(self, budget: float) -> None:
-        """Health (about 1 Hz) and readback, only when the slack before the next tick allows."""
-        if budget < 1.5 * self._read_cost:
-            return
+        """Health (about 1 Hz) and readback, in the slack before the next tick when a read fits.
+
+        A read that does not fit waits for a tick with more slack (counted as ``reads_deferred``,
+        reported once); health polling, being the hardware's safety check, runs anyway once it
+        has waited three intervals, at the price of late ticks.
+        """
         now = self.clock()
-        if now >= self._next_health:
+        health_due = now >= self._next_health
+        if not (health_due or now >= self._next_readback):
+            return
+        fits = budget >= 1.5 * self._read_cost
+        overdue = health_due and now >= self._next_health + 2.0 / self.opt.health_hz
+        if not (fits or overdue):
+            self.reads_deferred += 1
+            if self.reads_deferred == 1:
+                self.log.event("reads_deferred", f"a read takes {self._read_cost * 1e3:.1f} ms but only "
+                               f"{budget * 1e3:.1f} ms are free between ticks: reads wait for slack (set the FTDI "
+                               "latency timer to 1 ms, or lower --rate / --readback)")
+            return
+        if health_due:
             self._next_health = now + 1.0 / self.opt.health_hz
             self._poll_health()
-        elif now >= self._next_readback:
+        else:
             self._next_readback = now + 1.0 / self.opt.readback_hz
             pose = self._read_pose(self.bus, required=False)
             t = now - (self.t_gait0 if self.t_gait0 is not None else now)
             self.present_csv.write(f"{t:.6f}," + ",".join("nan" if np.isnan(a) else f"{a:.4f}" for a in pose))
 
-    def _read_pose(self, bus: Bus, required: bool) -> np.ndarray:
+    def _timed_read(self, read: Callable[[], object]):
+        """``read()``, keeping the typical cost of a successful read (timeouts are failures, not cost)."""
         t = self.clock()
+        out = read()
+        self._read_cost = 0.8 * self._read_cost + 0.2 * (self.clock() - t)
+        return out
+
+    def _read_pose(self, bus: Bus, required: bool) -> np.ndarray:
         try:
-            ticks = bus.read_positions(self.ids)
+            ticks = self._timed_read(lambda: bus.read_positions(self.ids))
         except (AdapterUnplugged, ServoHardwareError):
             raise
         except BusError as err:
@@ -295,13 +321,11 @@ class Experiment:
             self.read_errors += 1
             self.log.event("read_failed", str(err))
             return np.full(len(self.ids), np.nan)
-        finally:
-            self._read_cost = 0.8 * self._read_cost + 0.2 * (self.clock() - t)
         return np.array([j.to_deg(ticks[j.id]) for j in self.robot.joints], dtype=float)
 
     def _poll_health(self) -> None:
         try:
-            health = self.bus.read_health(self.ids)
+            health = self._timed_read(lambda: self.bus.read_health(self.ids))
         except (AdapterUnplugged, ServoHardwareError):
             raise
         except BusError as err:

@@ -249,3 +249,58 @@ def test_gm_body_mode_is_recorded_in_the_run_log(tmp_path):
     for r in gait_rows[:20]:
         wrapped = (float(r["phase_b"]) - float(r["phase_c"]) - phi0 + math.pi) % (2 * math.pi) - math.pi
         assert abs(wrapped) < 1e-5
+
+
+def test_failed_reads_are_counted_and_the_gait_goes_on(tmp_path):
+    robot = load_robot("hexapod")
+    gait = make_gait(robot, 0.5, 0.3, freq_hz=1.0)
+    with VirtualBus.from_robot(robot) as vb:
+        # servo 5 stops answering half a second into the run (its TX line breaks)
+        timer = threading.Timer(0.5, lambda: setattr(vb, "faults", Faults(silent_ids={5})))
+        timer.start()
+        try:
+            result = run_experiment(tmp_path, robot, gait, vb, cycles=2, rate_hz=100.0, readback_hz=10.0,
+                                    health_hz=4.0)
+        finally:
+            timer.cancel()
+        assert all(not s.torque_enabled for s in vb.servos)  # broadcast/sync torque off reaches it too
+    assert result.exit_code == 0 and result.stop_reason == "completed"
+    meta, rows, events = read_log(result.log_path)
+    failed = [e for e in events if e["kind"] in ("read_failed", "health_failed")]
+    assert meta["read_errors"] == len(failed) > 0 and all("servo 5" in e["message"] for e in failed)
+    gait_rows = [r for r in rows if r["stage"] == "gait"]
+    assert len(gait_rows) + meta["ticks"]["overruns"] == 201  # the open-loop gait went on to the end
+    present = list(csv.DictReader(open(result.log_path / "present.csv")))
+    assert any(r["P3.lift"] == "nan" for r in present)  # servo 5 is P3.lift
+
+
+def test_reads_wait_for_slack_but_health_is_never_starved(tmp_path):
+    from driver.bus import Health
+    from driver.runlog import RunLog
+
+    robot = load_robot("hexapod")
+    now = [100.0]
+    polled = []
+
+    class SlowBus:  # every read takes 20 ms, more than the slack of a 100 Hz tick
+        def read_health(self, ids):
+            polled.append(now[0])
+            now[0] += 0.02
+            return [Health(i, "XL-320", 2.0, 7.4, 30, ()) for i in ids]
+
+    exp = Experiment(robot, make_gait(robot, 0.5, 0.3), RunOptions(health_hz=1.0, quiet=True), Console(quiet=True),
+                     clock=lambda: now[0])
+    exp.log = RunLog(tmp_path, robot.name, {})
+    exp.bus = SlowBus()
+    exp._read_cost = 0.02
+    exp._next_health = now[0]
+    for _ in range(600):  # 6 s of ticks with 8 ms of slack each
+        exp._idle(0.008)
+        now[0] += 0.01
+    # deferred while it does not fit, polled anyway once 2 s overdue: due at 100 s -> 102 s,
+    # then due 1 s after that poll started (103 s) -> 105 s
+    assert exp.reads_deferred > 0 and len(polled) == 2
+    assert polled[0] == pytest.approx(102.0, abs=0.011) and polled[1] == pytest.approx(105.0, abs=0.011)
+    events = [json.loads(line) for line in open(exp.log.path / "events.jsonl")]
+    assert [e["kind"] for e in events].count("reads_deferred") == 1
+    assert "a read takes 20.0 ms but only 8.0 ms are free" in events[0]["message"]
