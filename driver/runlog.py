@@ -2,7 +2,9 @@
 
 Everything is written incrementally: events are flushed as they happen, the CSV files at
 least once per ``flush_every`` rows (the runner uses one gait cycle), and meta.json is
-rewritten atomically at the start and at the end, so a crash loses at most the last cycle.
+rewritten atomically at the start and at the end, so a crash of the process loses at most the
+last cycle. The per-cycle flush hands the rows to the OS without fsync (an fsync can stall the
+tick for milliseconds); files are fsynced when they are closed.
 """
 
 from __future__ import annotations
@@ -41,14 +43,15 @@ class CsvStream:
             self.flush()
 
     def flush(self) -> None:
+        """Hand the buffered rows to the OS (survives a crash of this process)."""
         if not self._fh.closed:
             self._fh.flush()
-            os.fsync(self._fh.fileno())
         self._pending = 0
 
     def close(self) -> None:
         if not self._fh.closed:
             self.flush()
+            os.fsync(self._fh.fileno())
             self._fh.close()
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeRemainingColumn
@@ -23,7 +23,6 @@ class RunState:
     bus_errors: int = 0
     hottest: str = "–"
     lowest_voltage: str = "–"
-    started: float = field(default_factory=time.monotonic)
 
 
 class RunDisplay:

@@ -229,14 +229,13 @@ class Experiment:
                    phase_c=self._last_phase, interruptible=False)
 
     # -- ticks ---------------------------------------------------------------------------
-    def _send(self, t: float, stage: str, phase_c: float, angles: np.ndarray) -> None:
+    def _send(self, t: float, stage: str, phase_c: float, angles: np.ndarray, contacts: np.ndarray) -> None:
         angles = np.clip(angles, self.lo, self.hi)  # never beyond a joint limit, whatever the source
         ok = self.writer(self.gait.angles_to_ticks(angles))
         if not ok:
             self.bus_errors += 1
         self.current = angles
         phase_b = (phase_c + self.gait.phase_offset) % TWO_PI
-        contacts = self.gait.contacts(phase_c)
         self.ticks_csv.write(f"{t:.6f},{stage},{phase_c:.6f},{phase_b:.6f},"
                              + ",".join(f"{a:.4f}" for a in angles) + ","
                              + ",".join("1" if c else "0" for c in contacts) + ("," + ("1" if ok else "0")))
@@ -248,10 +247,10 @@ class Experiment:
     def _gait_tick(self, t: float) -> None:
         phase_c = (TWO_PI * self.gait.freq_hz * t) % TWO_PI
         self._last_phase = phase_c
-        self._send(t, "gait", phase_c, self.gait.angles(phase_c))
+        self._send(t, "gait", phase_c, *self.gait.pose(phase_c))
         st = self.display.state
         st.cycles_done = min(self.gait.freq_hz * t, self.opt.cycles)
-        if st.ticks % 25 == 0:
+        if self.display.enabled and st.ticks % 25 == 0:
             stats = self.scheduler.stats
             st.overruns = stats.overruns
             recent = np.asarray(stats.lateness[-500:]) * 1e3
@@ -262,8 +261,10 @@ class Experiment:
               phase_c: float, interruptible: bool = True) -> None:
         self._stage(stage)
         start = np.clip(start, self.lo, self.hi)
+        contacts = self.gait.contacts(phase_c)  # the gait is paused: its contact state holds
         sched = Scheduler(self.opt.rate_hz, clock=self.clock)
-        sched.run(duration, lambda t: self._send(t_offset + t, stage, phase_c, ramp_pose(start, end, t, duration)),
+        sched.run(duration, lambda t: self._send(t_offset + t, stage, phase_c, ramp_pose(start, end, t, duration),
+                                                 contacts),
                   idle=self._idle if interruptible else None,
                   should_stop=(lambda: self.interrupts > 0) if interruptible else (lambda: False))
 

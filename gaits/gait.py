@@ -107,7 +107,15 @@ class Gait:
     def angles(self, phase_c):
         """Every joint's angle (..., n_joints) in degrees, joint frame, robot-file order."""
         phase_c = np.asarray(phase_c, dtype=float)
+        return self._angles(phase_c, self.leg_phases(phase_c))
+
+    def pose(self, phase_c):
+        """(angles, contacts) at ``phase_c`` from one computation of the leg phases (the tick's call)."""
+        phase_c = np.asarray(phase_c, dtype=float)
         psi = self.leg_phases(phase_c)
+        return self._angles(phase_c, psi), hb.contact(psi, self.D)
+
+    def _angles(self, phase_c: np.ndarray, psi: np.ndarray) -> np.ndarray:
         g = self.robot.gait
         out = np.empty(phase_c.shape + (len(self.robot.joints),))
         out[..., self._shoulder] = hb.shoulder_angle(psi[..., self._shoulder_leg], self.D, self.amp_shoulder_deg)

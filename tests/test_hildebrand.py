@@ -184,3 +184,11 @@ def test_hand_checked_ticks(quadruped):
     # R1 at psi = pi = 2 pi D: lift-off, -30 deg with direction -1 -> +30 servo deg -> 614
     assert ticks[names.index("R1.shoulder")] == 614
     assert ticks[names.index("body1")] == 512
+
+
+def test_pose_is_angles_and_contacts_from_one_evaluation():
+    for name in ("quadruped", "myriapod", "sidewinder"):
+        g = make_gait(load_robot(name))
+        angles, contacts = g.pose(PHASES)
+        np.testing.assert_array_equal(angles, g.angles(PHASES))
+        np.testing.assert_array_equal(contacts, g.contacts(PHASES))
