@@ -33,13 +33,8 @@ class _ArgumentParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _load(name: str) -> ModuleType | None:
-    try:
-        return importlib.import_module(f"gaitrun.commands.{name.replace('-', '_')}")
-    except ModuleNotFoundError as exc:
-        if exc.name and exc.name.startswith("gaitrun.commands"):
-            return None  # a command not built yet is simply not offered
-        raise
+def _load(name: str) -> ModuleType:
+    return importlib.import_module(f"gaitrun.commands.{name.replace('-', '_')}")
 
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, ModuleType]]:
@@ -53,8 +48,6 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, ModuleType]]:
     modules: dict[str, ModuleType] = {}
     for name in COMMANDS:
         module = _load(name)
-        if module is None:
-            continue
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         modules[name] = module
@@ -64,7 +57,7 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, ModuleType]]:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser, modules = build_parser()
-    if argv and not argv[0].startswith("-") and argv[0] not in modules and DEFAULT_COMMAND in modules:
+    if argv and not argv[0].startswith("-") and argv[0] not in modules:
         argv.insert(0, DEFAULT_COMMAND)
     args = parser.parse_args(argv)
     if args.command is None:

@@ -69,8 +69,8 @@ def add_gait_arguments(parser: argparse.ArgumentParser) -> None:
                         help="clamp setpoints beyond the joint limits instead of refusing (clamping is reported)")
 
 
-def gait_from_args(args: argparse.Namespace, **kw) -> tuple[Robot, Gait]:
+def gait_from_args(args: argparse.Namespace) -> tuple[Robot, Gait]:
     robot = load_robot(args.robot)
     gait = make_gait(robot, D=args.D, phi=args.phi, body=args.body, phase_offset=args.phase_offset,
-                     freq_hz=args.freq, allow_clamp=args.allow_clamp, **kw)
+                     freq_hz=args.freq, allow_clamp=args.allow_clamp)
     return robot, gait

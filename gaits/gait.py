@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Mapping
 
@@ -238,14 +238,8 @@ def make_gait(robot: Robot, D: float | None = None, phi: float | None = None, bo
         raise GaitError(f"{name} would reach {lo:g}..{hi:g} deg, beyond its limits {lim[0]:g}..{lim[1]:g}"
                         f"{more}; lower the amplitude or allow clamping")
     if over:
-        gait = _with_clamp(gait, over)
+        gait = replace(gait, clamped=MappingProxyType(over))
     return gait
-
-
-def _with_clamp(gait: Gait, over: dict) -> Gait:
-    fields_ = {k: getattr(gait, k) for k in Gait.__dataclass_fields__}
-    fields_["clamped"] = MappingProxyType(dict(over))
-    return Gait(**fields_)
 
 
 def _gm_phase_offset(robot: Robot, D: float, phi: float) -> tuple[float, str]:

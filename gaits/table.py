@@ -1,13 +1,10 @@
-"""Gait-table CSV: the column layout shared by `gaitrun table` and the runner's ticks.csv."""
+"""Gait-table CSV for `gaitrun table` (columns from ``Gait.columns``, which ticks.csv shares)."""
 
 from __future__ import annotations
 
 from typing import TextIO
 
-import numpy as np
-
 from gaits.gait import Gait
-
 
 
 def write_table(gait: Gait, fh: TextIO, samples: int = 100) -> None:
@@ -17,10 +14,3 @@ def write_table(gait: Gait, fh: TextIO, samples: int = 100) -> None:
     fh.write(",".join(gait.columns) + "\n")
     for row in rows:
         fh.write(",".join([*(f"{v:.6f}" for v in row[:n_float]), *(str(int(v)) for v in row[n_float:])]) + "\n")
-
-
-def read_table(path) -> tuple[list[str], np.ndarray]:
-    """Columns and values of a gait table (or any numeric CSV with one header line)."""
-    with open(path) as fh:
-        header = fh.readline().strip().split(",")
-    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)

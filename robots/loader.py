@@ -366,9 +366,10 @@ class _Builder:
         if geometry is not None:
             for f in fields(Geometry):
                 v = getattr(geometry, f.name)
-                if f.name != "com_offset_m" and v < 0 or f.name in ("body_length_m", "mass_kg",
-                                                                    "segment_length_m") and v <= 0:
+                if f.name in ("body_length_m", "mass_kg", "segment_length_m") and v <= 0:
                     self.problem(f"geometry.{f.name}", f"must be positive, got {v:g}")
+                elif f.name != "com_offset_m" and v < 0:  # the centre of mass may sit behind the middle
+                    self.problem(f"geometry.{f.name}", f"must not be negative, got {v:g}")
         if gait is not None:
             if gait.freq_hz <= 0:
                 self.problem("gait.freq_hz", f"must be positive, got {gait.freq_hz:g}")
