@@ -10,6 +10,7 @@ The port has no lock in the SDK; this class serialises its own calls with one.
 
 from __future__ import annotations
 
+import contextlib
 import select
 import termios
 import threading
@@ -225,6 +226,16 @@ class Bus:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    @contextlib.contextmanager
+    def retrying(self, retries: int):
+        """Within the block, timeouts and corrupt replies are retried ``retries`` times (a streaming
+        loop uses 0: a failed read is counted and the next scheduled read tries again)."""
+        saved, self.retries = self.retries, int(retries)
+        try:
+            yield self
+        finally:
+            self.retries = saved
 
     @property
     def is_open(self) -> bool:

@@ -89,7 +89,6 @@ class Experiment:
         self.bus_errors = 0
         self.read_errors = 0
         self.reads_deferred = 0
-        self._retries = 2
         self.scheduler = Scheduler(options.rate_hz, clock=clock)
         self.display = RunDisplay(console, options.cycles, enabled=not options.quiet)
         self.log: RunLog | None = None
@@ -168,7 +167,6 @@ class Experiment:
         return RunResult(log.path, stop_reason, code, stats)
 
     def _torque_off(self, bus: Bus, log: RunLog) -> None:
-        bus.retries = self._retries  # retry again for torque off and its read-back
         try:
             bus.close()  # disables torque first
             log.event("torque_off", "torque disabled on every servo")
@@ -192,7 +190,6 @@ class Experiment:
                 raise GaitrunError("not confirmed: nothing moved (pass --yes to skip the question)")
         bus.torque(True)
         log.event("torque_on", "torque enabled")
-        self._retries, bus.retries = bus.retries, 0  # while streaming a failed read is counted, not retried: the next one tries again
         self.writer = bus.prepare_goal_writer(self.ids)
         header = ["t", "stage", *gait.columns, "ok"]
         per_cycle = max(1, int(round(opt.rate_hz / gait.freq_hz)))
@@ -203,22 +200,23 @@ class Experiment:
         if opt.health_hz > 0:
             self._next_health = self.clock()
 
-        # ramp in: from the present pose to the gait's first pose
-        t_in = ramp_duration(start, first, opt.max_speed_dps, opt.ramp_in_min_s)
-        self.t_gait0 = self.clock() + t_in  # provisional, for readback times during the ramp
-        self._ramp("ramp_in", start, first, t_in, t_offset=-t_in, phase_c=0.0)
-        # the gait: phase from the time each tick is actually sent
-        self._stage("gait")
-        duration = opt.cycles / gait.freq_hz
-        t0 = self.clock()
-        self.t_gait0 = t0
-        self._ticks_before_gait = self.scheduler.stats.count
-        self.scheduler.run(duration, self._gait_tick, start=t0, idle=self._idle,
-                           should_stop=lambda: self.interrupts > 0)
-        # ramp out to neutral
-        t_out = ramp_duration(self.current, neutral_pose(self.robot), opt.max_speed_dps, 1.0)
-        self._ramp("ramp_out", self.current, neutral_pose(self.robot), t_out, t_offset=duration,
-                   phase_c=self._last_phase)
+        with bus.retrying(0):  # while streaming a failed read is counted, not retried
+            # ramp in: from the present pose to the gait's first pose
+            t_in = ramp_duration(start, first, opt.max_speed_dps, opt.ramp_in_min_s)
+            self.t_gait0 = self.clock() + t_in  # provisional, for readback times during the ramp
+            self._ramp("ramp_in", start, first, t_in, t_offset=-t_in, phase_c=0.0)
+            # the gait: phase from the time each tick is actually sent
+            self._stage("gait")
+            duration = opt.cycles / gait.freq_hz
+            t0 = self.clock()
+            self.t_gait0 = t0
+            self._ticks_before_gait = self.scheduler.stats.count
+            self.scheduler.run(duration, self._gait_tick, start=t0, idle=self._idle,
+                               should_stop=lambda: self.interrupts > 0)
+            # ramp out to neutral
+            t_out = ramp_duration(self.current, neutral_pose(self.robot), opt.max_speed_dps, 1.0)
+            self._ramp("ramp_out", self.current, neutral_pose(self.robot), t_out, t_offset=duration,
+                       phase_c=self._last_phase)
 
     def _ramp_out_after_interrupt(self, bus: Bus) -> None:
         self.log.event("interrupted", "ramping to neutral, then torque off")

@@ -367,3 +367,16 @@ def test_a_model_added_as_one_table_entry_works_end_to_end():
     with VirtualBus([(5, "AX-12A")]) as vb, Bus(vb.port, [(5, "AX-18A")]) as bus:
         with pytest.raises(RobotMismatch, match=r"ID 5 \(expected AX-18A, found AX-12A \(Protocol 1.0\)\)"):
             bus.verify()
+
+
+def test_retrying_scopes_the_retry_count():
+    from driver.bus import Bus
+
+    bus = Bus("/dev/null", [(1, "XL-320")], retries=2)
+    with bus.retrying(0) as b:
+        assert b is bus and bus.retries == 0
+    assert bus.retries == 2
+    with pytest.raises(RuntimeError):
+        with bus.retrying(5):
+            raise RuntimeError
+    assert bus.retries == 2
