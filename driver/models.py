@@ -72,15 +72,6 @@ class ServoModel:
     def tick_to_deg(self, tick):
         return (tick - self.center_tick) * self.deg_per_tick
 
-    @property
-    def min_deg(self) -> float:
-        """Lowest servo-frame angle (tick 0) relative to the centre tick."""
-        return self.tick_to_deg(0)
-
-    @property
-    def max_deg(self) -> float:
-        return self.tick_to_deg(self.max_tick)
-
     def item(self, name: str) -> Item:
         try:
             return self.items[name]

@@ -71,7 +71,7 @@ class Gait:
         object.__setattr__(self, "_lift", np.flatnonzero(lift_mask))
         object.__setattr__(self, "_lift_leg", follow[lift_mask])
         object.__setattr__(self, "_wave", np.flatnonzero(wave_mask))
-        object.__setattr__(self, "_wave_lag", hb.TWO_PI * follow[wave_mask] * self.phi)
+        object.__setattr__(self, "_wave_joint", follow[wave_mask] + 1)  # body / lateral joint number
         object.__setattr__(self, "_lo", lo)
         object.__setattr__(self, "_hi", hi)
         object.__setattr__(self, "_scale", scale)
@@ -121,8 +121,8 @@ class Gait:
         out[..., self._shoulder] = hb.shoulder_angle(psi[..., self._shoulder_leg], self.D, self.amp_shoulder_deg)
         out[..., self._lift] = hb.lift_angle(psi[..., self._lift_leg], self.D, g.lift_stance_deg,
                                              g.lift_swing_deg, self.lift_smoothing)
-        out[..., self._wave] = self.amp_body_deg * np.cos(
-            (phase_c + self.phase_offset)[..., None] - self._wave_lag)
+        out[..., self._wave] = hb.body_wave((phase_c + self.phase_offset)[..., None], self._wave_joint, self.phi,
+                                            self.amp_body_deg)
         if self._clamp:
             np.clip(out, self._lo, self._hi, out=out)
         return out

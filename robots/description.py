@@ -11,9 +11,6 @@ import numpy as np
 
 from driver.models import ServoModel
 
-JOINT_KINDS = ("lift", "shoulder", "body", "lateral", "vertical")
-
-
 @dataclass(frozen=True)
 class Joint:
     """One servo-driven joint. Angles are degrees in the joint frame (method.md signs).
@@ -27,7 +24,7 @@ class Joint:
     zero_offset_deg: float
     direction: int
     limits_deg: tuple[float, float]
-    kind: str  # one of JOINT_KINDS
+    kind: str  # 'lift', 'shoulder', 'body', 'lateral' or 'vertical'
     index: int  # pair number, body-joint number or module number, 1-based from the head
     side: str | None  # 'L', 'R', 'P' (coupled pair, reports the left leg) or None
 

@@ -136,11 +136,6 @@ class _Problem:
         return self.weighted(*self.weights(kt * kt, self.kn * self.kn))
 
 
-def viscous_solution(r, w, law: ContactLaw) -> np.ndarray:
-    """The linear-drag balance (each contact F = -K v), used as the starting point."""
-    return _Problem.build(r, w, law).viscous()
-
-
 def _newton(p: _Problem, xi, eps, tol, max_iter):
     """Damped Newton on the balance G(xi) = 0 = -grad of the convex dissipation.
 
