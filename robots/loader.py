@@ -1,7 +1,9 @@
 """Load and validate robot YAML files into :class:`robots.description.Robot`.
 
-Every problem of a file is collected and reported at once, each naming the file, the joint
-(or section) and the field, e.g. ``hexapod.yaml: joint P2.lift: id: 300 is outside 0..252``.
+Every problem of a file is collected and reported at once, each naming the file, its line,
+the joint (or section) and the field, e.g. ``hexapod.yaml: line 9: joint P2.lift: id: 300 is
+outside 0..252``. A misspelled key is reported with the closest known one and does not drop
+its joint (no cascade of false structure errors); duplicate keys and tabs are problems too.
 """
 
 from __future__ import annotations
@@ -47,8 +49,51 @@ _JOINT_KEYS = {"name", "id", "model", "zero_offset_deg", "direction", "limits_de
 _TOP_KEYS = {"name", "description", "bus", "joints", "geometry", "ground", "gait", "tracking", "calibration"}
 
 
+class _Mapping(dict):
+    """A YAML mapping that remembers its line and each key's line (1-based)."""
+
+    line: int = 0
+    key_lines: dict
+
+
+class _Sequence(list):
+    """A YAML sequence that remembers its line and each item's line (1-based)."""
+
+    line: int = 0
+    item_lines: list
+
+
 class _YamlLoader(yaml.SafeLoader):
-    """SafeLoader that also reads ``1e-3`` and ``2.0e5`` as numbers (YAML 1.2 floats)."""
+    """SafeLoader that also reads ``1e-3`` and ``2.0e5`` as numbers (YAML 1.2 floats), keeps
+    the line of every mapping, key and list item, and records duplicate keys (``duplicates``:
+    (line, key, first line)) instead of silently keeping the last value."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self.duplicates: list[tuple[int, str, int]] = []
+
+    def construct_mapping(self, node, deep=False):
+        self.flatten_mapping(node)
+        out = _Mapping()
+        out.line, out.key_lines = node.start_mark.line + 1, {}
+        for key_node, value_node in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            line = key_node.start_mark.line + 1
+            if key in out.key_lines:
+                self.duplicates.append((line, str(key), out.key_lines[key]))
+                continue
+            out[key] = self.construct_object(value_node, deep=deep)
+            out.key_lines[key] = line
+        return out
+
+    def construct_sequence(self, node, deep=False):
+        out = _Sequence(self.construct_object(child, deep=deep) for child in node.value)
+        out.line, out.item_lines = node.start_mark.line + 1, [c.start_mark.line + 1 for c in node.value]
+        return out
+
+
+_YamlLoader.add_constructor("tag:yaml.org,2002:map", lambda loader, node: loader.construct_mapping(node, deep=True))
+_YamlLoader.add_constructor("tag:yaml.org,2002:seq", lambda loader, node: loader.construct_sequence(node, deep=True))
 
 
 _YamlLoader.add_implicit_resolver(
@@ -125,22 +170,59 @@ def _load_file(name_or_path: str | Path) -> Robot:
     path = resolve(name_or_path)
     raw = path.read_bytes()
     try:
-        data = yaml.load(raw.decode("utf-8"), Loader=_YamlLoader)
-    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RobotFileError(path, [f"byte {exc.start}: not UTF-8 text (is it a YAML file?)"]) from None
+    tabs = [f"line {n}: a tab in the indentation: use spaces" for n, row in enumerate(text.splitlines(), 1)
+            if "\t" in row[: len(row) - len(row.lstrip(" \t"))]]
+    loader = _YamlLoader(text)
+    try:
+        data = loader.get_single_data()
+    except yaml.YAMLError as exc:
         where = getattr(exc, "problem_mark", None)
         loc = f"line {where.line + 1}: " if where is not None else ""
-        raise RobotFileError(path, [f"{loc}not valid YAML ({getattr(exc, 'problem', exc)})"]) from None
-    return _Builder(path, hashlib.sha256(raw).hexdigest()).build(data)
+        raise RobotFileError(path, tabs or [f"{loc}not valid YAML ({getattr(exc, 'problem', exc)})"]) from None
+    finally:
+        loader.dispose()
+    builder = _Builder(path, hashlib.sha256(raw).hexdigest(), data)
+    builder.problems += tabs + [f"line {line}: {key}: duplicate key (first on line {first})"
+                                for line, key, first in loader.duplicates]
+    return builder.build(data)
 
 
 class _Builder:
-    def __init__(self, path: Path, sha256: str):
+    def __init__(self, path: Path, sha256: str, data: Any = None):
         self.path = path
         self.sha256 = sha256
         self.problems: list[str] = []
+        self.data = data if isinstance(data, dict) else {}
+        self.joint_items: dict[str, Any] = {}  # 'joint P2.lift' / 'joint #3' -> its mapping
+        self.dropped = 0  # joints left out for their own problems (structure is then not judged)
 
     def problem(self, where: str, msg: str) -> None:
-        self.problems.append(f"{where}: {msg}")
+        line = self.line(where, msg)
+        self.problems.append(f"{f'line {line}: ' if line else ''}{where}: {msg}")
+
+    def line(self, where: str, msg: str) -> int | None:
+        """The line a problem is on: the key named by ``where`` (``geometry.mass_kg``), or the
+        field a joint's message starts with (``id: ...``), else its mapping's or section's line."""
+        if where.startswith("joint"):
+            item = self.joint_items.get(where)
+            if item is None:  # a leg named in a structure problem: its section
+                return _key_line(self.data, "joints") or getattr(self.data, "line", None)
+            field = msg.split(":", 1)[0]
+            return getattr(item, "key_lines", {}).get(field) or getattr(item, "line", None)
+        node, line = self.data, getattr(self.data, "line", None)  # a missing key: its enclosing mapping
+        for part in where.split("."):
+            if not isinstance(node, dict) or part not in node:
+                break
+            line = _key_line(node, part) or line
+            node = node[part]
+        return line
+
+    def unknown_key(self, where: str, key: Any, known) -> None:
+        known = list(known)
+        self.problem(where, f"unknown key{suggest(str(key), known)} (known: {', '.join(known)})")
 
     # -- generic section handling -------------------------------------------------------
     def section(self, data: dict, key: str, cls: type, where: str, required: bool = True) -> Any:
@@ -157,7 +239,7 @@ class _Builder:
         spec = {f.name: f for f in fields(cls)}
         for k in sub:
             if k not in spec:
-                self.problem(f"{where}.{k}", f"unknown key (known: {', '.join(spec)})")
+                self.unknown_key(f"{where}.{k}", k, spec)
         kwargs: dict[str, Any] = {}
         complete = True
         for name, f in spec.items():
@@ -203,7 +285,7 @@ class _Builder:
             raise RobotFileError(self.path, ["top level: expected a mapping of sections"])
         for k in data:
             if k not in _TOP_KEYS:
-                self.problem(str(k), f"unknown key (known: {', '.join(sorted(_TOP_KEYS))})")
+                self.unknown_key(str(k), k, sorted(_TOP_KEYS))
         name = data.get("name", self.path.stem)
         if not isinstance(name, str) or not name:
             self.problem("name", f"expected text, got {name!r}")
@@ -219,7 +301,7 @@ class _Builder:
         tracking = self.section(data, "tracking", Tracking, "tracking", required=False)
         ground = self.ground(data.get("ground"))
         joints = self.joints(data.get("joints"))
-        structure = self.structure(joints) if joints else None
+        structure = self.structure(joints) if joints and not self.dropped else None
         self.check_values(geometry, gait, tracking, bus)
         if self.problems or structure is None:
             if not self.problems:
@@ -242,14 +324,16 @@ class _Builder:
             return None
         for k in sub:
             if k not in ("model", "params", "normal_loads"):
-                self.problem(f"ground.{k}", "unknown key (known: model, params, normal_loads)")
+                self.unknown_key(f"ground.{k}", k, ("model", "params", "normal_loads"))
         loads = sub.get("normal_loads", "balance")
         if loads not in NORMAL_LOADS:
-            self.problem("ground.normal_loads", f"expected one of {', '.join(NORMAL_LOADS)}, got {loads!r}")
+            self.problem("ground.normal_loads", f"expected one of {', '.join(NORMAL_LOADS)}, got {loads!r}"
+                         + suggest(str(loads), NORMAL_LOADS))
             loads = "balance"
         model = sub.get("model")
         if model not in GroundModel.names():
-            self.problem("ground.model", f"unknown ground model {model!r} (known: {', '.join(GroundModel.names())})")
+            self.problem("ground.model", f"unknown ground model {model!r}{suggest(str(model), GroundModel.names())} "
+                                         f"(known: {', '.join(GroundModel.names())})")
             return None
         model = GroundModel(model)
         params = sub.get("params") or {}
@@ -259,7 +343,8 @@ class _Builder:
         need = model.params
         for k, v in params.items():
             if k not in need:
-                self.problem(f"ground.params.{k}", f"unknown parameter for {model} (known: {', '.join(need)})")
+                self.problem(f"ground.params.{k}", f"unknown parameter for {model}{suggest(str(k), need)} "
+                                                   f"(known: {', '.join(need)})")
             elif isinstance(v, bool) or not isinstance(v, (int, float)):
                 self.problem(f"ground.params.{k}", f"expected a number, got {v!r}")
             elif v < 0 and k not in model.signed:
@@ -287,8 +372,10 @@ class _Builder:
                 continue
             name = item.get("name")
             where = f"joint {name}" if isinstance(name, str) else f"joint #{n}"
+            self.joint_items.setdefault(where, item)
             joint = self.joint(item, where)
             if joint is None:
+                self.dropped += 1
                 continue
             if joint.name in names:
                 self.problem(where, "name: duplicate joint name")
@@ -300,10 +387,11 @@ class _Builder:
         return out
 
     def joint(self, item: dict, where: str) -> Joint | None:
-        before = len(self.problems)
-        for k in item:
+        for k in item:  # reported, but the joint is still built (no cascade of false structure errors)
             if k not in _JOINT_KEYS:
-                self.problem(where, f"{k}: unknown key (known: {', '.join(sorted(_JOINT_KEYS))})")
+                known = sorted(_JOINT_KEYS)
+                self.problem(where, f"{k}: unknown key{suggest(str(k), known)} (known: {', '.join(known)})")
+        before = len(self.problems)
         for k in _JOINT_KEYS - {"zero_offset_deg", "direction"}:
             if k not in item:
                 self.problem(where, f"{k}: missing required key")
@@ -314,7 +402,8 @@ class _Builder:
                                 "lateral1, vertical1, ...)")
         model = MODELS.get(item.get("model")) if isinstance(item.get("model"), str) else None
         if "model" in item and model is None:
-            self.problem(where, f"model: unknown servo model {item['model']!r} (known: {', '.join(MODELS)})")
+            self.problem(where, f"model: unknown servo model {item['model']!r}{suggest(str(item['model']), MODELS)} "
+                                f"(known: {', '.join(MODELS)})")
         sid = item.get("id")
         if "id" in item:
             if isinstance(sid, bool) or not isinstance(sid, int):
@@ -417,8 +506,9 @@ class _Builder:
             if gait.freq_hz <= 0:
                 self.problem("gait.freq_hz", f"must be positive, got {gait.freq_hz:g}")
             if gait.body_mode not in BodyMode.choices():
-                self.problem("gait.body_mode",
-                             f"unknown body mode {gait.body_mode!r} (known: {', '.join(BodyMode.choices())})")
+                self.problem("gait.body_mode", f"unknown body mode {gait.body_mode!r}"
+                             f"{suggest(str(gait.body_mode), BodyMode.choices())} "
+                             f"(known: {', '.join(BodyMode.choices())})")
             if not 0.0 <= gait.lift_smoothing <= 0.5:
                 self.problem("gait.lift_smoothing", f"must be within 0..0.5, got {gait.lift_smoothing:g}")
             for key, given in (("D", {"D": gait.D}), ("phi", {"phi": gait.phi})):
@@ -430,11 +520,15 @@ class _Builder:
             for k in ("forward_axis", "up_axis"):
                 v = getattr(tracking, k)
                 if v not in AXES:
-                    self.problem(f"tracking.{k}", f"expected one of {', '.join(AXES)}, got {v!r}")
+                    self.problem(f"tracking.{k}", f"expected one of {', '.join(AXES)}, got {v!r}{suggest(str(v), AXES)}")
             if tracking.forward_axis[1:] == tracking.up_axis[1:]:
                 self.problem("tracking", "forward_axis and up_axis must be different axes")
         if bus is not None and bus.baud_rate not in (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000):
             self.problem("bus.baud_rate", f"{bus.baud_rate} is not a Dynamixel baud rate")
+
+
+def _key_line(node: Any, key: str) -> int | None:
+    return getattr(node, "key_lines", {}).get(key)
 
 
 def _is_float_type(annotation: Any) -> bool:

@@ -15,11 +15,24 @@ import sys
 
 import pytest
 
-GOOD_CSV = "t,L1.shoulder\n0,1\n0.1,2\n"
+TINY = ("name: tiny\njoints:\n"
+        "  - {name: L1.lift, id: 1, model: XL-320, limits_deg: [-30, 30]}\n"
+        "  - {name: L1.shoulder, id: 2, model: XL-320, limits_deg: [-45, 45]}\n"
+        "  - {name: R1.lift, id: 3, model: XL-320, direction: -1, limits_deg: [-30, 30]}\n"
+        "  - {name: R1.shoulder, id: 4, model: XL-320, direction: -1, limits_deg: [-45, 45]}\n"
+        "geometry: {body_length_m: 0.2, mass_kg: 0.2, segment_length_m: 0.1, hip_half_width_m: 0.03, "
+        "leg_length_m: 0.05}\n"
+        "ground: {model: isotropic_coulomb, params: {mu: 0.4}}\n"
+        "gait: {amp_shoulder_deg: 20, amp_body_deg: 0, lift_stance_deg: 0, lift_swing_deg: 20, freq_hz: 1}\n")
 
 # name -> content of the scratch files the cases refer to as {tmp}/name
 FILES = {
     "a.txt": "not a folder\n",
+    "robots/tiny.yaml": TINY,
+    "robots/typo.yaml": TINY.replace("id: 4,", "id: 4, zero_ofset_deg: 2,"),
+    "robots/dup.yaml": TINY + "ground: {model: dry}\n",
+    "robots/tab.yaml": TINY.replace("joints:\n  - {name: L1.lift", "joints:\n\t- {name: L1.lift"),
+    "robots/enum.yaml": TINY.replace("model: isotropic_coulomb", "model: isotropic_colomb"),
     "no_t.csv": "time,L1.shoulder\n0,1\n",
     "oops.csv": "t,L1.shoulder\n0,1\n0.1,oops\n",
     "run/meta.json": '{"cycles": 2, "gait": {"freq_hz": 0.5, "D": 0.5, "phi": 0.3}}\n',
@@ -43,6 +56,14 @@ CASES: list[tuple[str, int, str]] = [
     ("hexapd --dry-run", 1, "unknown robot 'hexapd' (did you mean 'hexapod'?)"),
     ("predict nosuchrobot", 1, "unknown robot 'nosuchrobot'"),
     ("check {tmp}/nothere.yaml", 1, "nothere.yaml: 1 problem"),
+    # -- robot files: every problem on its line, with a suggestion
+    ("check {tmp}/robots/typo.yaml", 1, "line 6: joint R1.shoulder: zero_ofset_deg: unknown key (did you mean "
+                                        "'zero_offset_deg'?)"),
+    ("check {tmp}/robots/dup.yaml", 1, "line 10: ground: duplicate key (first on line 8)"),
+    ("check {tmp}/robots/tab.yaml", 1, "line 3: a tab in the indentation: use spaces"),
+    ("check {tmp}/robots/enum.yaml", 1, "line 8: ground.model: unknown ground model 'isotropic_colomb' (did you"),
+    ("check {tmp}/robots", 1, "1 of 5 robot files ok"),
+    ("show {tmp}/robots/typo.yaml", 1, "typo.yaml: 1 problem"),
     # -- gait parameters
     ("show hexapod --D 0.7", 1, "error: use --D 0.5: hexapod walks only at D = 0.5 (got D = 0.7)"),
     ("hexapod --dry-run --D 0.7", 1, "error: use --D 0.5"),
@@ -121,7 +142,7 @@ def test_bad_input_is_one_line_and_a_nonzero_exit(args, code, fragment, scratch)
     assert "Traceback" not in out, out
     assert proc.returncode == code, out
     fragment = fragment.replace("{tmp}", str(scratch))
-    assert any(fragment in line for line in proc.stderr.splitlines()), proc.stderr
+    assert any(fragment in line for line in (proc.stderr + proc.stdout).splitlines()), proc.stderr
 
 
 def test_rehearsed_faults_do_not_fail_the_set_up(scratch):

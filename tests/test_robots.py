@@ -191,5 +191,52 @@ def test_one_domain_check_for_D_and_phi(tmp_path):
     bad = GOOD.replace("freq_hz: 1e0}", "freq_hz: 1, D: 0, phi: 1.5}")
     with pytest.raises(RobotFileError) as info:
         load_robot(write(tmp_path, bad))
-    assert "gait.D: duty factor D must be within (0, 1), got 0" in info.value.problems
-    assert "gait.phi: lateral phase lag phi must be within [0, 1), got 1.5" in info.value.problems
+    assert "line 9: gait.D: duty factor D must be within (0, 1), got 0" in info.value.problems
+    assert "line 9: gait.phi: lateral phase lag phi must be within [0, 1), got 1.5" in info.value.problems
+
+
+def test_a_misspelled_key_is_named_with_a_suggestion_and_drops_nothing(tmp_path):
+    """zero_ofset_deg: reported on its line with the closest key; the joint stays, so no false
+    'leg R1 has a lift but no shoulder' follows."""
+    typo = GOOD.replace("{name: R1.shoulder, id: 4,", "{name: R1.shoulder, id: 4, zero_ofset_deg: 3,")
+    with pytest.raises(RobotFileError) as info:
+        load_robot(write(tmp_path, typo))
+    assert info.value.problems == ["line 6: joint R1.shoulder: zero_ofset_deg: unknown key (did you mean "
+                                   "'zero_offset_deg'?) (known: direction, id, limits_deg, model, name, "
+                                   "zero_offset_deg)"]
+    block = GOOD.replace("geometry: {body_length_m: 0.2, mass_kg: 0.2,", "geometry:\n  body_lenght_m: 0.2\n"
+                         "  mass_kg: 0.2\n  more: {").replace("leg_length_m: 0.05}", "leg_length_m: 0.05}\n")
+    with pytest.raises(RobotFileError) as info:
+        load_robot(write(tmp_path, block))
+    assert info.value.problems[:2] == [
+        "line 8: geometry.body_lenght_m: unknown key (did you mean 'body_length_m'?) (known: body_length_m, "
+        "mass_kg, segment_length_m, hip_half_width_m, leg_length_m, com_offset_m)",
+        "line 10: geometry.more: unknown key (known: body_length_m, mass_kg, segment_length_m, hip_half_width_m, "
+        "leg_length_m, com_offset_m)"]
+
+
+def test_every_problem_has_its_line_duplicates_and_tabs(tmp_path):
+    text = GOOD.replace("  - {name: R1.lift, id: 3,", "  - {name: R1.lift, id: 300,") + "ground: {model: dry}\n"
+    with pytest.raises(RobotFileError) as info:
+        load_robot(write(tmp_path, text))
+    assert info.value.problems == [
+        "line 10: ground: duplicate key (first on line 8)",
+        "line 5: joint R1.lift: id: 300 is outside 0..252 for XL-320",
+    ]
+    tabbed = GOOD.replace("    geometry:", "geometry:").replace("joints:\n  - ", "joints:\n\t- ")
+    with pytest.raises(RobotFileError, match=r"line 3: a tab in the indentation: use spaces"):
+        load_robot(write(tmp_path, tabbed))
+    enum = GOOD.replace("model: isotropic_coulomb", "model: isotropic_colomb")
+    with pytest.raises(RobotFileError, match=r"line 8: ground.model: unknown ground model 'isotropic_colomb' "
+                                             r"\(did you mean 'isotropic_coulomb'\?\)"):
+        load_robot(write(tmp_path, enum))
+
+
+def test_check_a_folder_checks_every_yaml_in_it(tmp_path, capsys):
+    write(tmp_path, GOOD, "a.yaml")
+    write(tmp_path, GOOD.replace("id: 3", "id: 1"), "b.yml")
+    write(tmp_path, "not yaml", "notes.txt")
+    assert main(["check", str(tmp_path)]) == 1
+    out, err = capsys.readouterr()
+    assert f"ok: {tmp_path / 'a.yaml'} (tiny)" in out and "1 of 2 robot files ok" in out
+    assert f"{tmp_path / 'b.yml'}: 1 problem" in err and "line 5: joint R1.lift: id: duplicate servo ID 1" in err
