@@ -1,12 +1,26 @@
-"""Live terminal display of a run: progress over cycles and the bus's vital signs."""
+"""Live display of a run: progress over cycles and the bus's vital signs.
+
+On a terminal, two lines redrawn a few times a second, designed for 80 columns::
+
+    gait     ━━━━━━━━━━━━━━━━──────  cycle 3.2/5  99.9 Hz  0.41 ms late p99  overruns 0
+    bus errors 0  max 41 °C P2.shoulder (ID 4)  min 7.4 V body1 (ID 7)
+
+Piped (a log of an unattended run), one plain line per stage change and per gait cycle (at
+least every :data:`PIPE_EVERY_S` seconds). Nothing is shown when the display is off (``--quiet``).
+"""
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeRemainingColumn
+from rich.live import Live
+from rich.text import Text
+
+PIPE_EVERY_S = 5.0  # a piped line at least this often while a cycle lasts longer
+WIDTH = 80  # the width the live lines are laid out for
 
 
 @dataclass
@@ -19,47 +33,82 @@ class RunState:
     ticks: int = 0
     rate_hz: float = 0.0
     lateness_p99_ms: float = 0.0  # last 500 ticks, against the deadline awaited
-    tick_cpu_p99_us: float = 0.0  # last 500 ticks: CPU time of a tick's work
+    tick_cpu_p99_us: float = 0.0  # last 500 ticks: CPU time of a tick's work (in meta.json, not shown)
     overruns: int = 0
     skipped_fraction: float = 0.0  # ticks skipped / ticks due
     bus_errors: int = 0
-    hottest: str = "–"
-    lowest_voltage: str = "–"
+    hottest: str = "–"  # e.g. "41 °C P2.shoulder (ID 4)"
+    lowest_voltage: str = "–"  # e.g. "7.4 V body1 (ID 7)"
+
+    def vitals(self) -> str:
+        return f"bus errors {self.bus_errors}  max {self.hottest}  min {self.lowest_voltage}"
+
+    def progress(self) -> str:
+        skipped = f"  skipped {self.skipped_fraction:.1%}" if self.skipped_fraction else ""
+        return (f"cycle {self.cycles_done:.1f}/{self.cycles}  {self.rate_hz:.1f} Hz  "
+                f"{self.lateness_p99_ms:.2f} ms late p99  overruns {self.overruns}{skipped}")
 
 
 class RunDisplay:
-    """A rich progress bar refreshed a few times a second; silent when ``enabled`` is False."""
+    """Live two-line display on a terminal, one line per cycle when piped, nothing when disabled."""
 
     def __init__(self, console: Console, cycles: int, enabled: bool):
-        self.enabled = enabled and console.is_terminal
+        self.console = console
+        self.enabled = enabled
+        self.live = enabled and console.is_terminal
         self.state = RunState(cycles=cycles)
         self._last = 0.0
-        self._progress = Progress(
-            TextColumn("[bold]{task.fields[stage]:<8}"), BarColumn(), TaskProgressColumn(),
-            TextColumn("{task.completed:.1f}/{task.total:g} cycles"), TimeRemainingColumn(),
-            TextColumn("{task.fields[vitals]}"), console=console, refresh_per_second=4,
-            disable=not self.enabled, transient=False,
-        )
-        self._task = self._progress.add_task("run", total=max(cycles, 1), stage="", vitals="")
+        self._printed_stage = ""
+        self._printed_cycle = 0
+        self._printed_at = 0.0
+        self._live = Live(console=console, auto_refresh=False, transient=False) if self.live else None
 
     def __enter__(self) -> "RunDisplay":
-        self._progress.start()
+        if self._live is not None:
+            self._live.start()
         return self
 
     def __exit__(self, *exc) -> None:
         self.refresh(force=True)
-        self._progress.stop()
+        if self._live is not None:
+            self._live.stop()
 
     def refresh(self, force: bool = False) -> None:
-        """Push the state to the bar at most every 0.25 s (cheap to call every tick)."""
+        """Redraw at most every 0.25 s (cheap to call every tick)."""
         if not self.enabled:
             return
         now = time.monotonic()
         if not force and now - self._last < 0.25:
             return
         self._last = now
+        if self._live is not None:
+            self._live.update(self.render(min(self.console.width, WIDTH)), refresh=True)
+        else:
+            self._pipe_line(now, force)
+
+    def render(self, width: int = WIDTH) -> Text:
+        """The two live lines, laid out for ``width`` columns (the bar takes what is left)."""
         s = self.state
-        vitals = (f"{s.rate_hz:5.1f} Hz  p99 {s.lateness_p99_ms:4.2f} ms  skipped {s.skipped_fraction:.1%}  "
-                  f"tick CPU p99 {s.tick_cpu_p99_us:.0f} µs  "
-                  f"bus errors {s.bus_errors}  hottest {s.hottest}  Vmin {s.lowest_voltage}")
-        self._progress.update(self._task, completed=s.cycles_done, stage=s.stage, vitals=vitals)
+        head = f"{s.stage:<8} "
+        tail = f"  {s.progress()}"
+        bar_width = max(8, width - len(head) - len(tail))
+        frac = 0.0 if not s.cycles else min(max(s.cycles_done / s.cycles, 0.0), 1.0)
+        filled = int(round(frac * bar_width))
+        text = Text(head, style="bold")
+        text.append("━" * filled, style="green")
+        text.append("─" * (bar_width - filled), style="dim")
+        text.append(tail)
+        text.append("\n" + s.vitals())
+        return text
+
+    def _pipe_line(self, now: float, force: bool) -> None:
+        s = self.state
+        cycle = int(math.floor(s.cycles_done + 1e-9))
+        due = (s.stage != self._printed_stage or (s.stage == "gait" and cycle > self._printed_cycle)
+               or now - self._printed_at >= PIPE_EVERY_S)
+        if not due and not force:
+            return
+        if force and s.stage == self._printed_stage and cycle == self._printed_cycle:
+            return  # nothing new since the last line
+        self._printed_stage, self._printed_cycle, self._printed_at = s.stage, cycle, now
+        self.console.print(Text(f"{s.stage}: {s.progress()}; {s.vitals()}"), highlight=False, soft_wrap=True)

@@ -150,7 +150,7 @@ class SlackPoller:
             raise ServoHardwareError(h.id, "health", list(h.errors))
         hot = max(health, key=lambda h: h.temperature)
         low = min(health, key=lambda h: h.voltage)
-        self.state.hottest = f"{hot.temperature:.0f} °C (id {hot.id})"
-        self.state.lowest_voltage = f"{low.voltage:.1f} V (id {low.id})"
+        self.state.hottest = f"{hot.temperature:.0f} °C {joint_label(self.robot, hot.id)}"
+        self.state.lowest_voltage = f"{low.voltage:.1f} V {joint_label(self.robot, low.id)}"
         self.log.event("health", "", hottest_id=hot.id, temperature_c=hot.temperature, lowest_id=low.id,
                        voltage_v=low.voltage)

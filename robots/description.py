@@ -60,6 +60,11 @@ class BodyMode(_Named):
         """The modes a user names; ``offset`` is implied by giving a phase offset."""
         return tuple(m.value for m in cls if m is not cls.OFFSET)
 
+    @property
+    def shown(self) -> str:
+        """How output names the mode: a ``--body`` choice, or that phi_0 was given (--phase-offset)."""
+        return "phi_0 given" if self is BodyMode.OFFSET else self.value
+
 
 class JointKind(_Named):
     """What a joint does; its name in a robot file says it (L1.lift, P2.shoulder, body3, ...)."""

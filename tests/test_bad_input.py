@@ -10,8 +10,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -166,3 +168,18 @@ def test_fit_reads_a_runs_ticks_csv(scratch):
     fit = json.loads(proc.stdout)
     assert fit["D"]["value"] == pytest.approx(0.75, abs=1e-3) and fit["phi"]["value"] == pytest.approx(0.25, abs=1e-3)
     assert fit["phase_bc"]["value"] == pytest.approx(0.25 * math.pi, abs=1e-3)
+
+
+def test_ctrl_c_during_map_is_one_line_and_ends_the_workers(scratch):
+    """SIGINT reaches the whole process group on a terminal; here it goes to the parent, whose pool
+    workers must not linger: the command ends with one line and exit 130 instead of finishing the map."""
+    env = {**os.environ, "COLUMNS": "80"}
+    proc = subprocess.Popen([sys.executable, "-m", "gaitrun", "map", "hexapod", "--grid", "40", "--jobs", "2",
+                             "-o", str(scratch / "map")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, cwd=scratch, env=env)
+    time.sleep(4)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)  # the 40 x 40 map itself takes minutes
+    assert proc.returncode == 130 and "Traceback" not in err + out
+    assert err.strip() == "interrupted: stopped by Ctrl-C"
+    assert not (scratch / "map" / "hexapod_map.csv").exists()

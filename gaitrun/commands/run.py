@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import signal
 import sys
 from pathlib import Path
@@ -15,6 +16,7 @@ from gaitrun.commands.virtual_bus import add_fault_arguments, faults_for, faults
 from gaitrun.driver.realtime import DEFAULT_PRIORITY, realtime
 from gaitrun.errors import GaitrunError
 from gaitrun.experiment import STOP_SIGNALS, Experiment, RunOptions
+from gaitrun.messages import print_line, say, warning
 from gaitrun.options import add_gait_arguments, gait_from_args
 from gaitrun.paths import writable_folder
 
@@ -34,7 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-o", "--output", "--log-dir", dest="log_dir", type=Path, default=Path("runs"), metavar="DIR",
                         help="where run folders go (default runs/)")
     parser.add_argument("--yes", action="store_true", help="do not ask before enabling torque on real hardware")
-    parser.add_argument("--quiet", action="store_true", help="no live display")
+    parser.add_argument("--quiet", action="store_true", help="no live display: only the final line with the log path")
+    parser.add_argument("--json", action="store_true",
+                        help="no live display; print one JSON object (stop_reason, exit_code, log, ticks) at the end")
     parser.add_argument("--allow-fast", action="store_true",
                         help="run a gait faster than the servos turn or with < 20 setpoints per cycle (refused otherwise)")
     parser.add_argument("--max-speed", type=float, default=60.0, metavar="DEG_S",
@@ -98,10 +102,10 @@ def run(args: argparse.Namespace, console: Console) -> int:
     robot, gait = gait_from_args(args)
     options = RunOptions(cycles=args.cycles, rate_hz=args.rate, readback_hz=args.readback, health_hz=args.health,
                          log_dir=args.log_dir, port=args.port, dry_run=args.dry_run, yes=args.yes,
-                         quiet=args.quiet, max_speed_dps=args.max_speed,
+                         quiet=args.quiet or args.json, max_speed_dps=args.max_speed,
                          allow_fast=args.allow_fast)
     for note in gait.notes:
-        console.print(f"[yellow]warning:[/] {note}", highlight=False, soft_wrap=True)
+        warning(note)
 
     def confirm(summary: str) -> bool:
         if not sys.stdin.isatty():
@@ -112,10 +116,10 @@ def run(args: argparse.Namespace, console: Console) -> int:
     with _open_port(robot, args) as port, (realtime(args.realtime) if args.realtime is not None
                                            else contextlib.nullcontext()) as rt:
         options.realtime = rt
-        if not args.quiet:
-            console.print(f"{robot.name}: D={gait.D:g} phi={gait.phi:g} body={gait.coordination.mode} "
-                          f"phi_0={gait.phase_offset:+.3f} rad, {args.cycles} cycles at {gait.freq_hz:g} Hz, "
-                          f"{args.rate:g} Hz setpoints on {port}{' (virtual bus)' if args.dry_run else ''}")
+        if not (args.quiet or args.json):
+            say(console, f"{robot.name}: D={gait.D:g} phi={gait.phi:g} body={gait.coordination.mode.shown} "
+                         f"phi_0={gait.phase_offset:+.3f} rad, {args.cycles} cycles at {gait.freq_hz:g} Hz, "
+                         f"{args.rate:g} Hz setpoints on {port}{' (virtual bus)' if args.dry_run else ''}")
         # Experiment.run handles stop signals itself and restores these afterwards: ignoring them
         # around it means a late Ctrl-C (after the torque-off) cannot kill the report and exit code
         previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in STOP_SIGNALS}
@@ -136,9 +140,9 @@ def _report(result, args: argparse.Namespace, console: Console, names: dict[int,
     """The run's last lines: warnings, readback, unconfirmed torque-off (named), the ending."""
     err = Console(stderr=True)
     for w in result.warnings:
-        err.print(f"[yellow]warning:[/] {w}", highlight=False, soft_wrap=True)
-    if args.readback > 0:
-        console.print(f"readback: {result.readback_reads} reads of ~{result.readback_asked:.0f} asked", highlight=False)
+        warning(w, err)
+    if args.readback > 0 and not args.json:
+        say(console, f"readback: {result.readback_reads} reads of ~{result.readback_asked:.0f} asked")
     if result.unconfirmed:
         err.print("[bold red]torque-off NOT confirmed:[/] "
                   + "; ".join(f"{names.get(i, '?')} (ID {i}): {why}" for i, why in result.unconfirmed.items())
@@ -147,12 +151,13 @@ def _report(result, args: argparse.Namespace, console: Console, names: dict[int,
     line = (f"{result.stop_reason}: {s.get('count', 0)} ticks, {s.get('skipped_fraction', 0):.2%} skipped, "
             f"lateness p99 {s.get('lateness_ms_p99', 0):.2f} ms, tick CPU p99 {s.get('tick_cpu_us_p99', 0):.0f} µs; "
             f"log {result.log_path}")
-    if result.exit_code == 0:
-        if not args.quiet:
-            console.print(f"[green]{line}[/]")
-    else:
+    if args.json:
+        print(json.dumps({"stop_reason": result.stop_reason, "exit_code": result.exit_code,
+                          "log": str(result.log_path), "ticks": s}))
+    elif result.exit_code == 0:
+        say(console, line, style="green")  # also with --quiet: the one line that says where the log is
+    if result.exit_code != 0:
         label = "interrupted" if result.stop_reason == "interrupted" else "error"
-        err.print(f"[bold red]{label}:[/] {result.stop_reason.removeprefix('error: ')} (log {result.log_path})",
-                  highlight=False, soft_wrap=True)
+        print_line(label, f"{result.stop_reason.removeprefix('error: ')} (log {result.log_path})", err)
     return result.exit_code
 

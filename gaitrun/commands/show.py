@@ -28,7 +28,7 @@ def footfall_rows(gait, width: int) -> list[tuple[str, np.ndarray]]:
 def run(args: argparse.Namespace, console: Console) -> int:
     robot, gait = gait_from_args(args)
     width = max(12, args.width)
-    title = (f"{robot.name}: D = {gait.D:.3g}, phi_lat = {gait.phi:.3g}, body = {gait.coordination.mode}, "
+    title = (f"{robot.name}: D = {gait.D:.3g}, phi_lat = {gait.phi:.3g}, body = {gait.coordination.mode.shown}, "
              f"phi_0 = {gait.phase_offset:+.3f} rad ({gait.phase_offset / math.pi:+.3f} pi)")
     diagram = Table(title=title, show_header=True, box=None, padding=(0, 1))
     diagram.add_column("leg", justify="right", style="bold")

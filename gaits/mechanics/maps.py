@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import multiprocessing as mp
+import signal
 import time
 from dataclasses import dataclass
 from typing import Callable, TextIO
@@ -89,9 +90,16 @@ _BODY: Body | None = None
 
 
 def _init(body: Body) -> None:
-    """Worker set-up: the model body, passed in (workers read no files)."""
+    """Set-up: the model body, passed in (workers read no files)."""
     global _BODY
     _BODY = body
+
+
+def _init_worker(body: Body) -> None:
+    """A pool worker's set-up. Ctrl-C is the parent's to handle (it ends the pool): workers
+    ignore SIGINT instead of each printing a traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _init(body)
 
 
 def _task(item):
@@ -113,17 +121,21 @@ def compute_map(robot: Robot, n: int = 21, jobs: int = 1, d_range=D_RANGE,
         pool = None
     else:
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-        pool = ctx.Pool(jobs, initializer=_init, initargs=(body,))
+        pool = ctx.Pool(jobs, initializer=_init_worker, initargs=(body,))
         results = pool.imap_unordered(_task, items, chunksize=2)
     try:
         for done, (i, j, values) in enumerate(results, 1):
             out[:, i, j] = values
             if progress is not None:
                 progress(done, len(items))
-    finally:
+    except BaseException:  # Ctrl-C or an error: stop the workers now, not after the remaining cells
         if pool is not None:
-            pool.close()
+            pool.terminate()
             pool.join()
+        raise
+    if pool is not None:
+        pool.close()
+        pool.join()
     return MapResult(robot=robot.name, D=Ds, phi=phis, stability=out[0], unstable=out[1].astype(bool),
                      bl_straight=out[2], bl_gm=out[3], phase_offset_gm=out[4], converged=out[5].astype(bool),
                      seconds=time.perf_counter() - t0, yaw_gm=out[6], clamped=out[7].astype(bool),

@@ -1,0 +1,88 @@
+"""The run display at 80 columns in a real pseudo-terminal, piped output, and the final line."""
+
+from __future__ import annotations
+
+import os
+import pty
+import re
+import subprocess
+import sys
+
+from gaitrun.display import WIDTH, RunDisplay, RunState
+
+COLOUR = re.compile(r"\x1b\[[0-9;]*m")  # styles: removed
+CONTROL = re.compile(r"\x1b\[[0-9;?]*[ -/]*[@-~]|\x1b[()][0-9A-Za-z]|\x1b[=>78]")  # cursor moves: line breaks
+FIELDS = ("cycle 1.0/1", " Hz", "ms late p99", "overruns ", "bus errors ", "max ", " °C ", "(ID ", "min ", " V ")
+
+
+def run_in_pty(argv: list[str], columns: int = 80) -> str:
+    """Run ``python -m gaitrun ARGV`` on a pty of ``columns`` columns; everything it wrote."""
+    pid, fd = pty.fork()
+    if pid == 0:  # child: the pty is its terminal
+        env = {**os.environ, "COLUMNS": str(columns), "LINES": "24", "TERM": "xterm-256color"}
+        env.pop("NO_COLOR", None)
+        os.execvpe(sys.executable, [sys.executable, "-m", "gaitrun", *argv], env)
+    chunks = []
+    while True:
+        try:
+            data = os.read(fd, 65536)
+        except OSError:  # EIO: the child closed the pty
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.waitpid(pid, 0)
+    os.close(fd)
+    return b"".join(chunks).decode("utf-8", "replace")
+
+
+def screen_lines(raw: str) -> list[str]:
+    """The text lines drawn (cursor moves and colours removed; each redraw is its own line)."""
+    return [line.rstrip() for line in re.split(r"[\r\n]+", CONTROL.sub("\n", COLOUR.sub("", raw))) if line.strip()]
+
+
+def test_live_display_fits_80_columns_in_a_pty(tmp_path):
+    raw = run_in_pty(["hexapod", "--dry-run", "--cycles", "1", "--rate", "50", "--health", "5",
+                      "-o", str(tmp_path)])
+    lines = screen_lines(raw)
+    assert "Traceback" not in raw
+    assert "…" not in raw  # nothing cut with an ellipsis
+    progress = [line for line in lines if line.split(" ")[0] in ("connect", "ramp_in", "gait", "ramp_out")]
+    vitals = [line for line in lines if line.startswith("bus errors ")]
+    assert progress and vitals
+    assert all(len(line) <= 80 for line in progress + vitals), [line for line in progress + vitals if len(line) > 80]
+    last = progress[-1] + "  " + vitals[-1]
+    assert all(f in last for f in FIELDS), last
+    assert re.search(r"max \d+ °C P\d\.(lift|shoulder) \(ID \d\)|max \d+ °C body\d \(ID \d\)", vitals[-1])
+    (run,) = tmp_path.iterdir()
+    assert any(line.startswith("completed:") and line.endswith(f"log {run}") for line in lines)
+
+
+def test_render_keeps_every_field_at_80_columns_with_long_names():
+    s = RunState(stage="ramp_out", cycles_done=123.4, cycles=1000, rate_hz=999.9, lateness_p99_ms=12.34,
+                 overruns=12345, bus_errors=678, skipped_fraction=0.0,
+                 hottest="71 °C P8.shoulder (ID 16)", lowest_voltage="11.9 V vertical7 (ID 14)")
+    display = RunDisplay.__new__(RunDisplay)
+    display.state = s
+    lines = display.render(WIDTH).plain.split("\n")
+    assert len(lines) == 2 and all(len(line) <= WIDTH for line in lines), [len(x) for x in lines]
+    assert lines[0].startswith("ramp_out ━") and lines[0].endswith(
+        "─  cycle 123.4/1000  999.9 Hz  12.34 ms late p99  overruns 12345")
+    assert lines[1] == "bus errors 678  max 71 °C P8.shoulder (ID 16)  min 11.9 V vertical7 (ID 14)"
+
+
+def test_piped_output_is_one_line_per_cycle_and_quiet_keeps_the_log_line(tmp_path):
+    env = {**os.environ, "COLUMNS": "80"}
+    proc = subprocess.run([sys.executable, "-m", "gaitrun", "quadruped", "--dry-run", "--cycles", "3", "--freq", "2",
+                           "--rate", "50", "-o", str(tmp_path / "a")], capture_output=True, text=True, env=env,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    gait_lines = [line for line in proc.stdout.splitlines() if line.startswith("gait: cycle")]
+    assert [line.split()[2] for line in gait_lines] == ["0.0/3", "1.0/3", "2.0/3"]
+    (run,) = (tmp_path / "a").iterdir()
+    assert proc.stdout.splitlines()[-1].endswith(f"; log {run}")  # not hard-wrapped at 80 columns
+    proc = subprocess.run([sys.executable, "-m", "gaitrun", "quadruped", "--dry-run", "--cycles", "1", "--quiet",
+                           "-o", str(tmp_path / "b")], capture_output=True, text=True, env=env, timeout=120)
+    (run,) = (tmp_path / "b").iterdir()
+    assert proc.returncode == 0 and proc.stdout.splitlines() == [proc.stdout.splitlines()[0]]
+    assert proc.stdout.startswith("completed: ") and proc.stdout.rstrip().endswith(f"log {run}")
