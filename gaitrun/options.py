@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from gaitrun.errors import GaitrunError
 from gaitrun.gaits import BodyMode, Gait, make_gait
 from gaitrun.gaits.mechanics.coordination import resolve_coordination
 from gaitrun.robots import Robot, load_robot
@@ -43,10 +44,34 @@ def add_robot_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("robot", metavar="ROBOT", help="shipped robot name (quadruped, hexapod, ...) or a YAML path")
 
 
+def add_robot_and_file(parser: argparse.ArgumentParser, file_metavar: str, file_help: str, required: bool) -> None:
+    """``ROBOT FILE`` positionals, the robot optional where ``required`` is False; ``--robot``
+    still works (``FILE --robot ROBOT``). :func:`robot_and_file` sorts them out."""
+    parser.add_argument("first", metavar="ROBOT" if required else "[ROBOT]",
+                        help="shipped robot name (quadruped, hexapod, ...) or a YAML path")
+    parser.add_argument("second", metavar=file_metavar, nargs="?", help=file_help)
+    parser.add_argument("--robot", dest="robot_option", metavar="ROBOT", default=None,
+                        help="the robot, as an option (same as the ROBOT positional)")
+    parser.set_defaults(_robot_required=required, _file_metavar=file_metavar)
+
+
+def robot_and_file(args: argparse.Namespace) -> tuple[str | None, str]:
+    """(robot or None, file) from ``ROBOT FILE``, ``FILE --robot ROBOT`` or (robot optional) ``FILE``."""
+    if args.robot_option is not None:
+        if args.second is not None:
+            raise GaitrunError(f"give the robot once: ROBOT {args._file_metavar} or {args._file_metavar} --robot ROBOT")
+        return args.robot_option, args.first
+    if args.second is not None:
+        return args.first, args.second
+    if args._robot_required:
+        raise GaitrunError(f"which robot? give it first: ROBOT {args._file_metavar} (e.g. hexapod {args.first})")
+    return None, args.first
+
+
 def add_gait_parameters(parser: argparse.ArgumentParser) -> None:
     """ROBOT --D --phi (the Hildebrand parameters; defaults from the robot file)."""
     add_robot_argument(parser)
-    parser.add_argument("--D", type=fraction, default=None, metavar="D",
+    parser.add_argument("--D", "--d", dest="D", type=fraction, default=None, metavar="D",
                         help="duty factor in (0, 1) (default: the robot file's)")
     parser.add_argument("--phi", type=fraction, default=None, metavar="PHI",
                         help="lateral phase lag in [0, 1) (default: the robot file's)")

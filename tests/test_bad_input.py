@@ -106,6 +106,8 @@ CASES: list[tuple[str, int, str]] = [
     ("inspect {tmp}/truncated.csv", 3, "truncated.csv line 9: expected 3 cells as in the header, got 2"),
     ("analyze {tmp}/truncated.csv --robot hexapod", 3, "truncated.csv line 9"),
     ("analyze {tmp}/nothere.csv --robot hexapod", 3, "nothere.csv"),
+    ("analyze {tmp}/truncated.csv", 1, "which robot? give it first: ROBOT TAKE.csv"),
+    ("analyze hexapod {tmp}/truncated.csv --robot hexapod", 1, "give the robot once"),
     ("fit {tmp}/run --robot hexapod", 3, "has no present.csv (the run read no angles back): re-run with --readback"),
     ("fit {tmp}/no_t.csv --robot quadruped", 3, "no_t.csv line 1: expected a header with a time column 't'"),
     ("fit {tmp}/oops.csv --robot quadruped", 3, "oops.csv line 3, column 2 (L1.shoulder): expected a number"),

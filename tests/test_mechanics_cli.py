@@ -37,7 +37,7 @@ def test_predict_rule_and_explicit_offset(capsys):
 def test_predict_table_output(capsys):
     assert main(["predict", "hexapod", "--D", "0.5", "--phi", "0.1", "--body", "none"]) == 0
     text = capsys.readouterr().out
-    assert "BL/cycle" in text and "static stability" in text and "yes" in text  # one side all in swing
+    assert "BL/cycle" in text and "static stability" in text and "unstable at some instant" in " ".join(text.split())
 
 
 @pytest.mark.parametrize("argv, message", [

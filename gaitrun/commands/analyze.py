@@ -11,6 +11,7 @@ from rich.table import Table
 
 from gaitrun.errors import GaitrunError
 from gaitrun.gaits.mechanics.predict import predict
+from gaitrun.options import add_robot_and_file, robot_and_file
 from gaitrun.paths import writable_file
 from gaitrun.robots import load_robot
 from gaitrun.tracking.cycles import MAX_GAP_CYCLES, Analysis, analyze
@@ -21,16 +22,14 @@ from gaitrun.tracking.runmeta import gait_value, read_meta
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("take", metavar="TAKE.csv", help="Motive CSV export")
-    parser.add_argument("--robot", required=True, metavar="ROBOT",
-                        help="shipped robot name or YAML path (body length, rigid body, axes)")
+    add_robot_and_file(parser, "TAKE.csv", "Motive CSV export", required=True)
     parser.add_argument("--rigid-body", default=None, metavar="NAME",
                         help="the robot's rigid body (default: the robot file's, or the take's only one)")
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--freq", type=float, default=None, metavar="HZ", help="gait frequency")
     source.add_argument("--run", default=None, metavar="DIR",
                         help="run-log folder of the experiment: frequency (and gait, for the plot's model line)")
-    parser.add_argument("--start", type=float, default=None, metavar="S",
+    parser.add_argument("--from", "--start", dest="start", type=float, default=None, metavar="S",
                         help="time of the first cycle's start in the take (default: with --run, the run's first "
                              "gait tick by the clocks; else the first valid frame)")
     parser.add_argument("--body-length", type=float, default=None, metavar="M",
@@ -140,7 +139,8 @@ def _table(a: Analysis, console: Console) -> None:
 def run(args: argparse.Namespace, console: Console) -> int:
     if args.plot:
         writable_file(args.plot, "--plot")
-    robot = load_robot(args.robot)
+    robot_name, args.take = robot_and_file(args)
+    robot = load_robot(robot_name)
     take = read_take(args.take, length_units=args.length_units)
     notes = []
     meta = None

@@ -10,6 +10,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
+from gaitrun.options import add_robot_and_file, robot_and_file
 from gaitrun.robots import load_robot
 from gaitrun.tracking.errors import TakeError
 from gaitrun.tracking.fit import Estimate, fit_gait, read_trajectories
@@ -17,12 +18,10 @@ from gaitrun.tracking.runmeta import gait_value, read_meta
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", metavar="FILE",
-                        help="CSV with a time column t (s) and joint columns in degrees named as in the robot "
-                             "file (a run's present.csv; a run folder means its present.csv)")
-    parser.add_argument("--robot", default=None, metavar="ROBOT",
-                        help="shipped robot name or YAML path (default: columns named by the convention, "
-                             "L1.shoulder, R1.shoulder, ..., body1, ..., with any number of pairs)")
+    add_robot_and_file(parser, "FILE", "CSV with a time column t (s) and joint columns in degrees named as in the "
+                       "robot file (a run's present.csv or ticks.csv; a run folder means its present.csv). Without "
+                       "a robot: columns named by the convention, L1.shoulder, R1.shoulder, ..., body1, ...",
+                       required=False)
     parser.add_argument("--from", dest="t_from", type=float, default=None, metavar="S",
                         help="fit samples from this time on (default: 0 for a run log, whose ramp-in has t < 0; "
                              "else the first sample)")
@@ -40,8 +39,9 @@ def _fmt(e: Estimate, unit: str = "", scale: float = 1.0, digits: int = 4) -> st
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
-    robot = load_robot(args.robot) if args.robot else None
-    path = Path(args.file)
+    robot_name, file = robot_and_file(args)
+    robot = load_robot(robot_name) if robot_name else None
+    path = Path(file)
     if path.is_dir():
         if not (path / "present.csv").is_file():
             raise TakeError(f"{path} has no present.csv (the run read no angles back): re-run with --readback 50 "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from gaitrun.errors import GaitrunError
 from gaitrun.figures import plot_map
 from gaitrun.gaits.mechanics.maps import D_RANGE, compute_map, write_csv
+from gaitrun.messages import print_line, say
 from gaitrun.options import add_robot_argument
 from gaitrun.paths import writable_folder
 from gaitrun.robots import load_robot
@@ -26,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="K",
                         help="worker processes (default: all cores)")
     parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -37,22 +40,28 @@ def run(args: argparse.Namespace, console: Console) -> int:
     out = writable_folder(args.out, "--output")
     columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                TimeElapsedColumn(), TimeRemainingColumn())
-    with Progress(*columns, console=console, transient=False) as bar:
+    with Progress(*columns, console=console, transient=False, disable=args.json) as bar:
         task = bar.add_task(f"{robot.name} {args.grid}x{args.grid}", total=args.grid * args.grid)
         result = compute_map(robot, n=args.grid, jobs=args.jobs,
                              progress=lambda done, total: bar.update(task, completed=done))
     csv_path = out / f"{robot.name}_map.csv"
     with open(csv_path, "w", newline="") as fh:
         write_csv(result, fh)
-    console.print(f"wrote {csv_path}")
-    if not args.no_plot:
-        png = out / f"{robot.name}_map.png"
+    png = None if args.no_plot else out / f"{robot.name}_map.png"
+    if png is not None:
         plot_map(result, png)
-        console.print(f"wrote {png}")
-    for note in result.notes():
-        console.print(f"[yellow]note:[/] {note}", highlight=False, soft_wrap=True)
     cells = args.grid * args.grid
     bad = int((~result.converged).sum())
+    if args.json:
+        print(json.dumps({"csv": str(csv_path), "png": None if png is None else str(png), "cells": cells,
+                          "seconds": result.seconds, "jobs": args.jobs, "unconverged": bad,
+                          "notes": list(result.notes())}))
+        return 0
+    say(console, f"wrote {csv_path}")
+    if png is not None:
+        say(console, f"wrote {png}")
+    for note in result.notes():
+        print_line("note", note, console)
     console.print(f"{cells} cells in {result.seconds:.1f} s with {args.jobs} job(s) "
                   f"({result.seconds / cells * 1000:.0f} ms per cell)"
                   + (f"; [yellow]{bad} cells had unconverged balances[/]" if bad else ""))

@@ -20,6 +20,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
 
 
+def stability_words(fraction: float, unstable: bool, sidewinder: bool = False) -> str:
+    """``statically stable 60 % of the cycle; never unstable`` (or why the score is 0)."""
+    if unstable:
+        why = "no module touches the ground" if sidewinder else "all legs of one side are in swing"
+        return f"unstable at some instant ({why}): its stability score is 0"
+    return f"statically stable {100 * fraction:.0f} % of the cycle; never unstable"
+
+
 def run(args: argparse.Namespace, console: Console) -> int:
     robot = load_robot(args.robot)
     p = predict(robot, D=args.D, phi=args.phi, body=args.body, phase_offset=args.phase_offset)
@@ -38,8 +46,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         ("BL/cycle", f"{p.bl_per_cycle:.4f}"),
         ("displacement per cycle", f"x = {d['x']:+.4f} BL, y = {d['y']:+.4f} BL, theta = {d['theta']:+.4f} rad"),
         ("yaw per cycle", f"{p.yaw_per_cycle:+.4f} rad (gm accepts |yaw| <= {p.yaw_tolerance:g} rad/cycle as straight)"),
-        ("static stability", f"{p.stability:.3f} of the cycle"),
-        ("unstable instant", "yes (one side all in swing; stability counts as 0)" if p.unstable else "no"),
+        ("static stability", stability_words(p.stability, p.unstable, robot.kind == "sidewinder")),
     ]
     if robot.kind == "sidewinder":
         rows.append(("note", "sidewinding goes mostly across the body axis: BL/cycle is the net translation"))

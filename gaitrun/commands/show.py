@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 
 import numpy as np
@@ -16,6 +17,8 @@ from gaitrun.options import add_gait_arguments, gait_from_args
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_gait_arguments(parser)
     parser.add_argument("--width", type=int, default=60, help="diagram columns per cycle (default 60)")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object (the gait, each leg's stance phases, joint ranges) instead")
 
 
 def footfall_rows(gait, width: int) -> list[tuple[str, np.ndarray]]:
@@ -28,6 +31,14 @@ def footfall_rows(gait, width: int) -> list[tuple[str, np.ndarray]]:
 def run(args: argparse.Namespace, console: Console) -> int:
     robot, gait = gait_from_args(args)
     width = max(12, args.width)
+    if args.json:
+        ranges = gait.joint_ranges()
+        print(json.dumps({"robot": robot.name, "gait": gait.describe(), "body": gait.coordination.mode.shown,
+                          "footfalls": {leg: "".join("1" if v else "0" for v in c)
+                                        for leg, c in footfall_rows(gait, width)},
+                          "joint_ranges_deg": {k: [float(lo), float(hi)] for k, (lo, hi) in ranges.items()}},
+                         default=str))
+        return 0
     title = (f"{robot.name}: D = {gait.D:.3g}, phi_lat = {gait.phi:.3g}, body = {gait.coordination.mode.shown}, "
              f"phi_0 = {gait.phase_offset:+.3f} rad ({gait.phase_offset / math.pi:+.3f} pi)")
     diagram = Table(title=title, show_header=True, box=None, padding=(0, 1))
