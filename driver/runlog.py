@@ -22,6 +22,19 @@ def local_iso_now() -> str:
     return datetime.now().astimezone().isoformat(timespec="milliseconds")
 
 
+def decimals(values, digits: int = 4) -> str:
+    """``1.2500,0.0000,nan``: one CSV row of numbers with ``digits`` decimals, never ``-0.0000``
+    (a value that rounds to zero is written as zero, whatever its sign)."""
+    zero = f"{0:.{digits}f}"  # every cell has exactly `digits` decimals: "-0.0000" is only ever a whole cell
+    return ",".join(f"{v:.{digits}f}" for v in values).replace("-" + zero, zero)
+
+
+def signless_zeros(row: str) -> str:
+    """A CSV row whose inner ``-0.0000`` cells (4 decimals, a comma on each side) read ``0.0000``;
+    two passes, since one replace leaves every second of two neighbouring cells."""
+    return row.replace(",-0.0000,", ",0.0000,").replace(",-0.0000,", ",0.0000,")
+
+
 class CsvStream:
     """A CSV file written row by row with a fixed header, flushed every ``flush_every`` rows."""
 
@@ -93,6 +106,15 @@ class RunLog:
         record = {"time": local_iso_now(), "t_mono": time.monotonic(), "kind": kind, "message": message, **data}
         self._events.write(json.dumps(record, default=str) + "\n")
         self._events.flush()
+
+    def keep_copy(self, source: Path | str, name: str) -> Path:
+        """A copy of ``source`` in the run folder (the robot file a run used, whatever happens to
+        the original later); recorded in meta.json as ``<stem>_copy``."""
+        target = self.path / name
+        target.write_bytes(Path(source).read_bytes())
+        self.meta[f"{Path(name).stem}_copy"] = name
+        self.write_meta()
+        return target
 
     def write_meta(self) -> None:
         tmp = self.path / "meta.json.tmp"

@@ -186,6 +186,7 @@ class Experiment:
             with contextlib.suppress(OSError):
                 self.console.print(f"[yellow]warning:[/] {escape(w)}", highlight=False, soft_wrap=True)
             log.event("warning", w)
+        log.keep_copy(self.robot.path, "robot.yaml")  # the file as it was, not only a path into site-packages
         warnings: list[str] = []  # the ones found at the end, for the report
         stop_reason, code = "completed", 0
         unconfirmed: dict[int, str] = {}

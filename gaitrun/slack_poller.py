@@ -17,7 +17,7 @@ import numpy as np
 from gaitrun.display import RunState
 from gaitrun.driver.bus import Bus
 from gaitrun.driver.errors import AdapterUnplugged, BusError, ServoError, ServoHardwareError
-from gaitrun.driver.runlog import CsvStream, RunLog
+from gaitrun.driver.runlog import CsvStream, RunLog, decimals
 from gaitrun.robots import Robot
 
 LOST_AFTER_S = 2.0  # a servo failing every read for this long (and at least LOST_MIN_READS reads) is lost
@@ -93,7 +93,7 @@ class SlackPoller:
             self._next_readback = now + 1.0 / self.readback_hz
             pose = self.read_pose(required=False)
             t = now - (self.t0 if self.t0 is not None else now)
-            self.present.write(f"{t:.6f}," + ",".join("nan" if np.isnan(a) else f"{a:.4f}" for a in pose))
+            self.present.write(f"{t:.6f}," + decimals(pose))
             if not np.isnan(pose).all():
                 self.readback_reads += 1
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-from gaitrun.driver.runlog import CsvStream, RunLog
+from gaitrun.driver.runlog import CsvStream, RunLog, signless_zeros
 from gaitrun.gaits import Gait
 from gaitrun.gaits.table import row_format
 
@@ -36,4 +36,4 @@ class TickRecorder:
                ok: bool) -> None:
         """One tick: time, stage, the gait-table row at ``phase_c`` for the pose sent, and ``ok``."""
         phase_b = (phase_c + self._phase_offset) % TWO_PI  # hildebrand.body_phase, on a float (tick path)
-        self.csv.write(self._row % (t, stage, phase_c, phase_b, *angles, *contacts, ok))
+        self.csv.write(signless_zeros(self._row % (t, stage, phase_c, phase_b, *angles, *contacts, ok)))

@@ -185,3 +185,40 @@ def test_ctrl_c_during_map_is_one_line_and_ends_the_workers(scratch):
     assert proc.returncode == 130 and "Traceback" not in err + out
     assert err.strip() == "interrupted: stopped by Ctrl-C"
     assert not (scratch / "map" / "hexapod_map.csv").exists()
+
+
+def test_a_run_that_fails_before_streaming_leaves_no_run_lookalike(scratch):
+    """Failing before torque on: meta.json with the reason, events.jsonl and the robot file's copy;
+    no ticks.csv. Refused arguments leave no folder at all."""
+    out = scratch / "failed"
+    proc = gaitrun(["myriapod", "--dry-run", "--quiet", "--silent", "3", "-o", str(out)], cwd=scratch)
+    assert proc.returncode == 1
+    (run,) = out.iterdir()
+    assert sorted(p.name for p in run.iterdir()) == ["events.jsonl", "meta.json", "robot.yaml"]
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["stop_reason"].startswith("error: myriapod: missing servos P2.lift (ID 3)")
+    assert meta["robot_copy"] == "robot.yaml"
+    from gaitrun.robots.loader import robots_dir
+
+    assert (run / "robot.yaml").read_bytes() == (robots_dir() / "myriapod.yaml").read_bytes()
+    kinds = [json.loads(line)["kind"] for line in (run / "events.jsonl").read_text().splitlines()]
+    assert "torque_on" not in kinds and kinds[-1] == "stop"
+    refused = scratch / "refused"
+    assert gaitrun(["myriapod", "--dry-run", "--quiet", "--silent", "99", "-o", str(refused)],
+                   cwd=scratch).returncode == 1
+    assert not refused.exists() or not any(refused.iterdir())
+
+
+def test_run_logs_have_no_negative_zero(scratch):
+    """A straight back (body1 = 0) and lifts at 0 in stance: zeros everywhere, written without a sign."""
+    from gaitrun.driver.runlog import decimals
+
+    assert decimals([-1e-9, -0.00004, -10.0, float("nan")]) == "0.0000,0.0000,-10.0000,nan"
+    out = scratch / "zeros"
+    proc = gaitrun(["quadruped", "--dry-run", "--quiet", "--cycles", "1", "--body", "none", "--readback", "20",
+                    "-o", str(out)], cwd=scratch)
+    assert proc.returncode == 0, proc.stderr
+    (run,) = out.iterdir()
+    for name in ("ticks.csv", "present.csv"):
+        cells = [c for line in (run / name).read_text().splitlines()[1:] for c in line.split(",")]
+        assert "0.0000" in cells and "-0.0000" not in cells, name
