@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -35,6 +36,7 @@ FILES = {
     "robots/dup.yaml": TINY + "ground: {model: dry}\n",
     "robots/tab.yaml": TINY.replace("joints:\n  - {name: L1.lift", "joints:\n\t- {name: L1.lift"),
     "robots/enum.yaml": TINY.replace("model: isotropic_coulomb", "model: isotropic_colomb"),
+    "robots/limits.yaml": TINY.replace("limits_deg: [-45, 45]}", "limits_deg: 45}", 1),
     "no_t.csv": "time,L1.shoulder\n0,1\n",
     "oops.csv": "t,L1.shoulder\n0,1\n0.1,oops\n",
     "run/meta.json": '{"cycles": 2, "gait": {"freq_hz": 0.5, "D": 0.5, "phi": 0.3}}\n',
@@ -64,7 +66,10 @@ CASES: list[tuple[str, int, str]] = [
     ("check {tmp}/robots/dup.yaml", 1, "line 10: ground: duplicate key (first on line 8)"),
     ("check {tmp}/robots/tab.yaml", 1, "line 3: a tab in the indentation: use spaces"),
     ("check {tmp}/robots/enum.yaml", 1, "line 8: ground.model: unknown ground model 'isotropic_colomb' (did you"),
-    ("check {tmp}/robots", 1, "1 of 5 robot files ok"),
+    ("check {tmp}/robots", 1, "1 of 6 robot files ok"),
+    # -- bracketed text is printed as written (no rich markup)
+    ("check {tmp}/robots/limits.yaml", 1, "line 4: joint L1.shoulder: limits_deg: expected [low, high] in degrees"),
+    ("check {tmp}/[lab]/r.yaml", 1, "[lab]/r.yaml: 1 problem"),
     ("show {tmp}/robots/typo.yaml", 1, "typo.yaml: 1 problem"),
     # -- gait parameters
     ("show hexapod --D 0.7", 1, "error: use --D 0.5: hexapod walks only at D = 0.5 (got D = 0.7)"),
@@ -222,3 +227,17 @@ def test_run_logs_have_no_negative_zero(scratch):
     for name in ("ticks.csv", "present.csv"):
         cells = [c for line in (run / name).read_text().splitlines()[1:] for c in line.split(",")]
         assert "0.0000" in cells and "-0.0000" not in cells, name
+
+
+def test_plotting_without_matplotlib_is_one_line(scratch):
+    """matplotlib made unimportable: every plotting command says how to install it (brackets kept)."""
+    block = "import sys; sys.modules['matplotlib'] = None; from gaitrun.cli import main; sys.exit(main(sys.argv[1:]))"
+    take = str(Path(__file__).parent / "fixtures" / "optitrack" / "motive-1.23-quaternion-dropout.csv")
+    for argv in (["map", "hexapod", "--grid", "2", "--jobs", "1", "-o", str(scratch / "nompl")],
+                 ["heightmap", "hexapod", "--grid", "8", "-o", str(scratch / "nompl.png")],
+                 ["analyze", "hexapod", take, "-o", str(scratch / "nompl-take.png")]):
+        proc = subprocess.run([sys.executable, "-c", block, *argv], capture_output=True, text=True, cwd=scratch,
+                              env={**os.environ, "COLUMNS": "80"}, timeout=120)
+        assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1 and "matplotlib" in proc.stderr
+        assert "pip install" in proc.stderr and "[plot]" in proc.stderr, proc.stderr

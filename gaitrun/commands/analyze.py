@@ -7,10 +7,12 @@ import json
 from datetime import datetime, timedelta
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from gaitrun.errors import GaitrunError
 from gaitrun.gaits.mechanics.predict import predict
+from gaitrun.messages import say, warning
 from gaitrun.options import add_robot_and_file, robot_and_file
 from gaitrun.paths import writable_file
 from gaitrun.robots import load_robot
@@ -100,7 +102,7 @@ def _run_window(take: Take, meta: dict, args) -> tuple[float | None, int | None,
 
 
 def _table(a: Analysis, console: Console) -> None:
-    t = Table(title=f"{a.rigid_body}: cycles of {1 / a.freq_hz:g} s from {a.start_s:.3f} s", box=None, padding=(0, 1))
+    t = Table(title=escape(f"{a.rigid_body}: cycles of {1 / a.freq_hz:g} s from {a.start_s:.3f} s"), box=None, padding=(0, 1))
     for col in ("cycle", "start (s)", "end (s)", "BL", "lateral (BL)", "yaw (deg)"):
         t.add_column(col, justify="right")
     rows = [(c.index, f"{c.start_s:.3f}", f"{c.end_s:.3f}", f"{c.bl:+.4f}", f"{c.lateral_bl:+.4f}",
@@ -188,9 +190,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
     _table(result, console)
     for n in notes:
         if n.startswith("warning: "):
-            console.print(f"[yellow]warning:[/] {n.removeprefix('warning: ')}", highlight=False)
+            warning(n.removeprefix("warning: "), console)
         else:
-            console.print(f"[dim]note: {n}[/]", highlight=False)
+            note(n, console)
     if args.plot:
-        console.print(f"plot: {args.plot}")
+        say(console, f"plot: {args.plot}")
     return 0

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from gaitrun.messages import error, say
@@ -31,7 +32,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         return 0
     kind = (f"{robot.modules} modules" if robot.kind == "sidewinder"
             else f"{robot.pairs} {'coupled' if robot.coupled else 'independent'} leg pairs")
-    table = Table(title=f"{robot.name} ({kind}) — {robot.path}", box=None, padding=(0, 1))
+    table = Table(title=escape(f"{robot.name} ({kind}) — {robot.path}"), box=None, padding=(0, 1))
     for col in ("joint", "id", "model", "protocol", "offset (deg)", "dir", "limits (deg)", "ticks"):
         table.add_column(col, justify="left" if col == "joint" else "right")
     for j in robot.joints:

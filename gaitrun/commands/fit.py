@@ -8,8 +8,10 @@ import math
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
+from gaitrun.messages import warning
 from gaitrun.options import add_robot_and_file, robot_and_file
 from gaitrun.robots import load_robot
 from gaitrun.tracking.errors import TakeError
@@ -63,7 +65,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if args.json:
         print(json.dumps(result.as_json()))
         return 0
-    legs = Table(title=f"{robot.name if robot else path.name}: eq. 3 fit per shoulder ({result.freq_hz:.4g} Hz)",
+    legs = Table(title=escape(f"{robot.name if robot else path.name}: eq. 3 fit per shoulder ({result.freq_hz:.4g} Hz)"),
                  box=None, padding=(0, 1))
     for col in ("joint", "D", "psi0 (rad)", "A (deg)", "residual (deg)"):
         legs.add_column(col, justify="right")
@@ -80,7 +82,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     summary.add_row("residual", f"{result.residual_deg:.3f} deg RMS")
     console.print(summary)
     for joint, why in result.excluded:
-        console.print(f"[yellow]warning:[/] {joint} left out of the averages: {why}", highlight=False)
+        warning(f"{joint} left out of the averages: {why}", console)
     if bc.value is None:
         console.print("[dim]note: no body wave in the data (no body joints, or a straight back): phi_bc n/a[/]")
     return 0

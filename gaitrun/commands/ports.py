@@ -9,6 +9,7 @@ from rich.console import Console
 from rich.table import Table
 
 from gaitrun.driver.ports import UDEV_RULE, latency_advice, list_ports
+from gaitrun.messages import warning
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -35,7 +36,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     console.print(table)
     slow = [p for p in ports if latency_advice(p.device, p.latency_ms)]
     for p in slow:
-        console.print(f"[yellow]warning:[/] {latency_advice(p.device, p.latency_ms)}", highlight=False, soft_wrap=True)
+        warning(latency_advice(p.device, p.latency_ms), console)
     if slow:
         console.print(f"to keep 1 ms across replugs, add this udev rule: {UDEV_RULE}", highlight=False,
                       soft_wrap=True, markup=False)

@@ -6,6 +6,7 @@ import argparse
 import json
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from gaitrun.driver.bus import SCAN_LATENCY_MS, Bus, compare
@@ -13,6 +14,7 @@ from gaitrun.driver.errors import BusError, PortError
 from gaitrun.driver.models import MODELS_BY_NUMBER
 from gaitrun.driver.ports import list_ports
 from gaitrun.driver.protocol import Protocol
+from gaitrun.messages import say
 
 MAX_ID = 252
 
@@ -101,7 +103,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         if problem:
             raise problem
         if not args.json:
-            console.print(f"ok: every servo of {robot.name} answers with its model")
+            say(console, f"ok: every servo of {robot.name} answers with its model")
     return 0
 
 
@@ -124,7 +126,7 @@ def _health(bus: Bus) -> list:
 
 def _print_table(console: Console, rows: list[dict], port: str, ids: list[int], protocols) -> None:
     span = f"{ids[0]}-{ids[-1]}" if ids == list(range(ids[0], ids[-1] + 1)) else f"{len(ids)} IDs"
-    table = Table(title=f"{port}: IDs {span}, Protocol " + " and ".join(f"{p:.1f}" for p in protocols),
+    table = Table(title=escape(f"{port}: IDs {span}, Protocol " + " and ".join(f"{p:.1f}" for p in protocols)),
                   box=None, padding=(0, 1))
     for col in ("id", "model", "protocol", "voltage", "temp", "errors"):
         table.add_column(col, justify="left" if col in ("model", "errors") else "right")

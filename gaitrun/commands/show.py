@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
+from gaitrun.messages import warning
 from gaitrun.options import add_gait_arguments, gait_from_args
 
 
@@ -63,7 +64,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         params.add_row(k, v)
     console.print(params)
     if gait.clamped:
-        console.print(f"[yellow]clamped to limits:[/] {', '.join(gait.clamped)}")
+        warning(f"clamped to limits: {', '.join(gait.clamped)}", console)
 
     joints = Table(title="joints", box=None, padding=(0, 1))
     for col in ("joint", "id", "model", "range (deg)", "limits (deg)", "ticks"):

@@ -10,6 +10,7 @@ from rich.console import Console
 
 from gaitrun.errors import GaitrunError
 from gaitrun.gaits.table import write_table
+from gaitrun.messages import say
 from gaitrun.options import add_gait_arguments, gait_from_args
 from gaitrun.paths import writable_file
 
@@ -34,5 +35,5 @@ def run(args: argparse.Namespace, console: Console) -> int:
             write_table(gait, fh, args.samples)
     except OSError as exc:
         raise GaitrunError(f"cannot write {args.output}: {exc.strerror}") from None
-    console.print(f"wrote {args.samples} rows x {len(gait.columns)} columns to {args.output}")
+    say(console, f"wrote {args.samples} rows x {len(gait.columns)} columns to {args.output}")
     return 0
