@@ -1,7 +1,7 @@
 """What issue 12's checks cost, side by side with the plain way in the same run.
 
-1. A ticks.csv row: ``",".join(f"{a:.4f}" ...)`` against ``runlog.decimals`` (the same, with
-   ``-0.0000`` written as ``0.0000``), 16 joint angles, per row.
+1. A ticks.csv row (the runner's ``%`` format, 16 joints, 6 contacts) alone and through
+   ``runlog.signless_zeros`` (``-0.0000`` written as ``0.0000``), per row.
 2. Parsing a robot file: PyYAML's SafeLoader against the loader that keeps every node's line and
    records duplicate keys (``robots.loader._YamlLoader``), per file.
 
@@ -16,7 +16,7 @@ import timeit
 import numpy as np
 import yaml
 
-from gaitrun.driver.runlog import decimals
+from gaitrun.driver.runlog import signless_zeros
 from gaitrun.robots.loader import _YamlLoader, robots_dir
 
 
@@ -28,10 +28,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
     r = ap.parse_args().repeat
-    angles = np.random.default_rng(0).normal(0, 30, 16)
-    plain = best(lambda: ",".join(f"{a:.4f}" for a in angles), 20000, r)
-    signless = best(lambda: decimals(angles), 20000, r)
-    print(f"ticks.csv row (16 angles): join {plain * 1e6:.1f} us, decimals {signless * 1e6:.1f} us "
+    angles = [float(a) for a in np.random.default_rng(0).normal(0, 30, 16)]
+    angles[3] = -1e-7  # one cell that prints as -0.0000
+    row = ",".join(["%.6f", "%s", "%.6f", "%.6f"] + ["%.4f"] * 16 + ["%d"] * 7)
+    values = (1.23, "gait", 2.0, 3.0, *angles, 1, 0, 1, 0, 1, 0, 1)
+    plain = best(lambda: row % values, 20000, r)
+    signless = best(lambda: signless_zeros(row % values), 20000, r)
+    print(f"ticks.csv row (16 angles): format {plain * 1e6:.2f} us, with signless_zeros {signless * 1e6:.2f} us "
           f"(ratio {signless / plain:.2f})")
     for name in ("hexapod", "myriapod"):
         text = (robots_dir() / f"{name}.yaml").read_text()
