@@ -243,3 +243,14 @@ def test_plotting_without_matplotlib_is_one_line(scratch):
         assert proc.returncode != 0 and "Traceback" not in proc.stderr, proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1 and "matplotlib" in proc.stderr
         assert "pip install" in proc.stderr and "[plot]" in proc.stderr, proc.stderr
+
+
+def test_shipped_names_in_any_case_win_over_a_folder_of_that_name(scratch):
+    """`hexapod` is the shipped robot even with a folder `hexapod/` here; `./hexapod` is that path."""
+    here = scratch / "names"
+    (here / "hexapod").mkdir(parents=True, exist_ok=True)
+    for name in ("hexapod", "HexaPod"):
+        proc = gaitrun(["check", name, "--json"], cwd=here)
+        assert proc.returncode == 0 and json.loads(proc.stdout)[0]["robot"] == "hexapod", proc.stderr
+    proc = gaitrun(["show", "./hexapod"], cwd=here)
+    assert proc.returncode == 1 and "hexapod: 1 problem" in proc.stderr and "is a folder" in proc.stderr
