@@ -32,6 +32,9 @@ def test_robot_positional_and_the_robot_option_agree(capsys):
     late = json.loads(out_of(capsys, ["analyze", "hexapod", TAKE, "--from", "1.0", "--json"]))
     assert late == json.loads(out_of(capsys, ["analyze", "hexapod", TAKE, "--start", "1.0", "--json"]))
     assert late["start_s"] == pytest.approx(1.0, abs=0.01) and late != positional
+    window = json.loads(out_of(capsys, ["analyze", "hexapod", TAKE, "--from", "0", "--to", "2.5", "--json"]))
+    assert [c["index"] for c in window["cycles"]] == [0]  # 2 s cycles: only [0, 2) ends by 2.5 s
+    assert window["cycles"][0] == positional["cycles"][0]
 
 
 def test_every_result_command_has_json(capsys, tmp_path):

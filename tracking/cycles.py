@@ -141,7 +141,7 @@ MAX_TILT_DEG = 30.0  # median tilt of the robot's up axis beyond which the axes 
 def analyze(take: Take, *, freq_hz: float, body_length_m: float, rigid_body: str | None = None,
             start_s: float | None = None, forward: str = "+Z", up: str = "+Y", max_gap_s: float | None = None,
             world_up: str = DEFAULT_WORLD_UP, heading_offset_deg: float = 0.0,
-            max_cycles: int | None = None) -> Analysis:
+            max_cycles: int | None = None, end_s: float | None = None) -> Analysis:
     """Per-cycle metrics and orientation series of the robot's rigid body in a take.
 
     ``max_cycles`` stops after that many cycles (a run's). ``max_gap_s`` defaults to
@@ -180,9 +180,11 @@ def analyze(take: Take, *, freq_hz: float, body_length_m: float, rigid_body: str
             notes.append(f"the take ends {max_cycles - n_cycles} cycle(s) before the run's last one: "
                          f"{max(n_cycles, 0)} of {max_cycles} cycles analysed")
         n_cycles = min(n_cycles, max_cycles)
+    if end_s is not None:  # --to: the last cycle ends by then
+        n_cycles = min(n_cycles, int(np.floor((end_s - start) / period + 1e-9)))
     if start < t[0] - 1e-9 or n_cycles < 1:
-        raise TakeError(f"{take.path.name}: no whole gait cycle of {period:g} s between {start:g} s "
-                        f"and the take's end at {t[-1]:g} s")
+        end = f"{end_s:g} s (--to)" if end_s is not None and end_s < t[-1] else f"the take's end at {t[-1]:g} s"
+        raise TakeError(f"{take.path.name}: no whole gait cycle of {period:g} s between {start:g} s and {end}")
     bounds = start + period * np.arange(n_cycles + 1)
     # frames bracketing each cycle: the one at/before its start to the one at/after its end
     lo = np.clip(np.searchsorted(t, bounds[:-1] + 1e-9, "right") - 1, 0, len(t) - 1)

@@ -31,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--freq", type=float, default=None, metavar="HZ", help="gait frequency")
     source.add_argument("--run", default=None, metavar="DIR",
                         help="run-log folder of the experiment: frequency (and gait, for the plot's model line)")
+    parser.add_argument("--to", dest="end", type=float, default=None, metavar="S",
+                        help="time by which the last analysed cycle ends (default: the take's, or the run's, end)")
     parser.add_argument("--from", "--start", dest="start", type=float, default=None, metavar="S",
                         help="time of the first cycle's start in the take (default: with --run, the run's first "
                              "gait tick by the clocks; else the first valid frame)")
@@ -168,7 +170,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         take, freq_hz=freq, body_length_m=body_length, rigid_body=name,
         start_s=start, forward=args.forward_axis or robot.tracking.forward_axis,
         up=args.up_axis or robot.tracking.up_axis, max_gap_s=args.max_gap, world_up=args.world_up,
-        heading_offset_deg=args.heading_offset, max_cycles=max_cycles,
+        heading_offset_deg=args.heading_offset, max_cycles=max_cycles, end_s=args.end,
     )
     notes = [*result.notes, *notes]
     if start is None:
