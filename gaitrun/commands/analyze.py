@@ -196,5 +196,5 @@ def run(args: argparse.Namespace, console: Console) -> int:
         else:
             note(n, console)
     if args.plot:
-        say(console, f"plot: {args.plot}")
+        messages.say(console, f"plot: {args.plot}")
     return 0
