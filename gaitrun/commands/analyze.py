@@ -10,9 +10,9 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from gaitrun import messages
 from gaitrun.errors import GaitrunError
 from gaitrun.gaits.mechanics.predict import predict
-from gaitrun.messages import say, warning
 from gaitrun.options import add_robot_and_file, robot_and_file
 from gaitrun.paths import writable_file
 from gaitrun.robots import load_robot
@@ -192,9 +192,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
     _table(result, console)
     for n in notes:
         if n.startswith("warning: "):
-            warning(n.removeprefix("warning: "), console)
+            messages.warning(n.removeprefix("warning: "), console)
         else:
-            note(n, console)
+            messages.note(n, console)
     if args.plot:
         messages.say(console, f"plot: {args.plot}")
     return 0
