@@ -7,7 +7,6 @@ one line and exits with its ``exit_code``, never with a traceback. :func:`sugges
 
 from __future__ import annotations
 
-import difflib
 from typing import Iterable
 
 
@@ -23,6 +22,8 @@ class GaitError(GaitrunError):
 
 def suggest(word: str, choices: Iterable[str], cutoff: float = 0.6) -> str:
     """`` (did you mean 'scan'?)`` for the closest of ``choices`` (case-insensitive), or ''."""
+    import difflib  # only when a name is wrong: it costs start-up time otherwise
+
     lowered = {str(c).lower(): str(c) for c in choices}
     close = difflib.get_close_matches(str(word).lower(), list(lowered), n=1, cutoff=cutoff)
     return f" (did you mean {lowered[close[0]]!r}?)" if close else ""
