@@ -62,20 +62,23 @@ class RunDisplay:
         self._printed_cycle = 0
         self._printed_at = 0.0
         self._live = Live(console=console, auto_refresh=False, transient=False) if self.live else None
+        self._shown = False  # between __enter__ and __exit__ (the runner enters after its prompt)
 
     def __enter__(self) -> "RunDisplay":
         if self._live is not None:
             self._live.start()
+        self._shown = True
         return self
 
     def __exit__(self, *exc) -> None:
         self.refresh(force=True)
+        self._shown = False
         if self._live is not None:
             self._live.stop()
 
     def refresh(self, force: bool = False) -> None:
         """Redraw at most every 0.25 s (cheap to call every tick)."""
-        if not self.enabled:
+        if not (self.enabled and self._shown):
             return
         now = time.monotonic()
         if not force and now - self._last < 0.25:

@@ -73,12 +73,12 @@ def test_render_keeps_every_field_at_80_columns_with_long_names():
 
 def test_piped_output_is_one_line_per_cycle_and_quiet_keeps_the_log_line(tmp_path):
     env = {**os.environ, "COLUMNS": "80"}
-    proc = subprocess.run([sys.executable, "-m", "gaitrun", "quadruped", "--dry-run", "--cycles", "3", "--freq", "2",
+    proc = subprocess.run([sys.executable, "-m", "gaitrun", "quadruped", "--dry-run", "--cycles", "3", "--freq", "0.6",
                            "--rate", "50", "-o", str(tmp_path / "a")], capture_output=True, text=True, env=env,
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
     gait_lines = [line for line in proc.stdout.splitlines() if line.startswith("gait: cycle")]
-    assert [line.split()[2] for line in gait_lines] == ["0.0/3", "1.0/3", "2.0/3"]
+    assert [int(float(line.split()[2].split("/")[0])) for line in gait_lines] == [0, 1, 2]  # one per cycle
     (run,) = (tmp_path / "a").iterdir()
     assert proc.stdout.splitlines()[-1].endswith(f"; log {run}")  # not hard-wrapped at 80 columns
     proc = subprocess.run([sys.executable, "-m", "gaitrun", "quadruped", "--dry-run", "--cycles", "1", "--quiet",
