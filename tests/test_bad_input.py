@@ -184,7 +184,11 @@ def test_ctrl_c_during_map_is_one_line_and_ends_the_workers(scratch):
     proc = subprocess.Popen([sys.executable, "-m", "gaitrun", "map", "hexapod", "--grid", "40", "--jobs", "2",
                              "-o", str(scratch / "map")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, cwd=scratch, env=env)
-    time.sleep(4)
+    deadline = time.monotonic() + 60  # wait for the pool's workers (start-up is slow under load)
+    while time.monotonic() < deadline and not subprocess.run(["pgrep", "-P", str(proc.pid)],
+                                                               capture_output=True).stdout.strip():
+        time.sleep(0.2)
+    time.sleep(0.5)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)  # the 40 x 40 map itself takes minutes
     assert proc.returncode == 130 and "Traceback" not in err + out

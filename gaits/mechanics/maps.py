@@ -115,15 +115,15 @@ def compute_map(robot: Robot, n: int = 21, jobs: int = 1, d_range=D_RANGE,
     items = [(i, j, float(d), float(p)) for i, d in enumerate(Ds) for j, p in enumerate(phis)]
     out = np.zeros((9, n, n))
     body = Body.from_robot(robot)
-    if jobs <= 1:
-        _init(body)
-        results = map(_task, items)
-        pool = None
-    else:
-        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-        pool = ctx.Pool(jobs, initializer=_init_worker, initargs=(body,))
-        results = pool.imap_unordered(_task, items, chunksize=2)
+    pool = None
     try:
+        if jobs <= 1:
+            _init(body)
+            results = map(_task, items)
+        else:
+            ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+            pool = ctx.Pool(jobs, initializer=_init_worker, initargs=(body,))
+            results = pool.imap_unordered(_task, items, chunksize=2)
         for done, (i, j, values) in enumerate(results, 1):
             out[:, i, j] = values
             if progress is not None:
