@@ -183,7 +183,9 @@ def test_ctrl_c_during_map_is_one_line_and_ends_the_workers(scratch):
     env = {**os.environ, "COLUMNS": "80"}
     proc = subprocess.Popen([sys.executable, "-m", "gaitrun", "map", "hexapod", "--grid", "40", "--jobs", "2",
                              "-o", str(scratch / "map")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=scratch, env=env)
+                            text=True, cwd=scratch, env=env,
+                            # as from a shell: SIGINT at its default (a test before may leave it ignored here)
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60  # wait for the pool's workers (start-up is slow under load)
     while time.monotonic() < deadline and not subprocess.run(["pgrep", "-P", str(proc.pid)],
                                                                capture_output=True).stdout.strip():
