@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Iterator
 
 from rich.console import Console
+from rich.markup import escape
 
 from gaitrun.errors import GaitrunError
 
@@ -85,4 +86,4 @@ def confirm(console: Console, question: str, yes: bool = False) -> bool:
     """``question [y/N]``; True with ``--yes``."""
     if yes:
         return True
-    return ask(console, f"{question} [y/N]").lower() in ("y", "yes")
+    return ask(console, escape(f"{question} [y/N]")).lower() in ("y", "yes")  # literal: [y/N] is not markup

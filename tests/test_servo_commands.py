@@ -99,7 +99,9 @@ def test_servo_set_new_id_and_baud_then_reset_and_reboot(monkeypatch, capsys):
         assert "nothing written" in capsys.readouterr().out
         monkeypatch.setattr(sys, "stdin", io.StringIO("n\n"))
         assert main(["servo", "factory-reset", "--port", vb.port, "--id", "5"]) == 1
-        assert servo.id == 5 and "not confirmed" in capsys.readouterr().err
+        said = capsys.readouterr()
+        assert servo.id == 5 and "not confirmed" in said.err
+        assert "[y/N]" in said.out  # the prompt's brackets are text, not rich markup
         monkeypatch.setattr(sys, "stdin", io.StringIO("y\n"))
         assert main(["servo", "factory-reset", "--port", vb.port, "--id", "5", "--keep", "none"]) == 0
         assert servo.id == 1 and servo.read("baud_rate") == 1  # ID 1, 57600 again

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from gaitrun import bench
@@ -75,9 +76,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
     console.print(table)
     if args.dry_run and args.calibration is None:
         console.print(f"dry run: nothing written (the real calibration goes to {path}; pass --calibration PATH to "
-                      "write the simulated one)", highlight=False)
+                      "write the simulated one)", highlight=False, markup=False)
     else:
-        console.print(f"[green]ok:[/] calibration written to {path} ({robot.path.name} unchanged); every command "
+        console.print(f"[green]ok:[/] calibration written to {escape(str(path))} ({escape(robot.path.name)} unchanged); every command "
                       "loading this robot overlays it", highlight=False)
     return 0
 
@@ -116,10 +117,10 @@ def _check_directions(bus, robot, neutral_ticks, directions, console, vb) -> lis
         if sign != joint.direction:
             for j in robot.joints_of(kind):
                 directions[j.name] = -j.direction
-            console.print(f"[yellow]{joint.name} turns its servo the other way than the file says: every {kind} "
+            console.print(f"[yellow]{escape(joint.name)} turns its servo the other way than the file says: every {kind} "
                           "joint's direction is reversed in the calibration[/]", highlight=False)
         else:
-            console.print(f"{joint.name}: direction {joint.direction:+d} confirmed", highlight=False)
+            console.print(f"{joint.name}: direction {joint.direction:+d} confirmed", highlight=False, markup=False)
         checked.append(joint.name)
     return checked
 

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Callable
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from gaitrun.campaign import DONE, PLAN_COPY, CampaignError, Plan, Trial, load_plan, resume, write_index
@@ -79,8 +80,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
     out = args.out or Path(args.dir) / "analysis"
     report = analyze_campaign(Path(args.dir), Path(args.takes), out, options)
     for line in report.lines:
-        console.print(line, highlight=False, soft_wrap=True)
-    console.print(f"results: {report.results_csv}\nfigure: {report.figure}\nreport: {report.markdown}")
+        console.print(line, highlight=False, soft_wrap=True, markup=False)
+    console.print(f"results: {report.results_csv}\nfigure: {report.figure}\nreport: {report.markdown}", markup=False,
+                  highlight=False, soft_wrap=True)
     return 0
 
 
@@ -114,7 +116,7 @@ def _run(args: argparse.Namespace, console: Console) -> int:
         return Confirm.ask("Enable torque and start?", console=console, default=False)
 
     with _port(robot, args) as port:
-        return run_trials(plan, folder, trials, template, port, console, ask=console.input if pause else None,
+        return run_trials(plan, folder, trials, template, port, console, ask=(lambda prompt: console.input(escape(prompt))) if pause else None,
                           confirm=confirm)
 
 
@@ -131,7 +133,7 @@ def run_trials(plan: Plan, folder: Path, trials: list[Trial], template: RunOptio
         g = t.gait
         coordination = resolve_coordination(robot, g.D, g.phi, g.body, g.phase_offset)
         gait = make_gait(robot, D=g.D, phi=g.phi, coordination=coordination, freq_hz=g.freq_hz)
-        console.print(f"[bold]trial {t.trial}/{len(trials)}[/]: {g.describe()} (repeat {t.repeat}/{g.trials}), "
+        console.print(f"[bold]trial {t.trial}/{len(trials)}[/]: {escape(g.describe())} (repeat {t.repeat}/{g.trials}), "
                       f"{g.cycles} cycles at {gait.freq_hz:g} Hz", highlight=False)
         options = replace(template, cycles=g.cycles, rate_hz=g.rate_hz)
         result = Experiment(robot, gait, options, console, confirm=confirm).run(port)
@@ -142,7 +144,7 @@ def run_trials(plan: Plan, folder: Path, trials: list[Trial], template: RunOptio
         t.t0_utc = _t0(result.log_path)
         write_index(folder, trials)
         if result.exit_code != 0:
-            console.print(f"[bold red]trial {t.trial} {result.stop_reason}[/]: campaign stopped; run the same "
+            console.print(f"[bold red]trial {t.trial} {escape(result.stop_reason)}[/]: campaign stopped; run the same "
                           f"command again to resume from trial {t.trial}", highlight=False)
             return result.exit_code
         i += 1
@@ -158,7 +160,8 @@ def run_trials(plan: Plan, folder: Path, trials: list[Trial], template: RunOptio
                 write_index(folder, trials)
                 i -= 1
     done = sum(t.status == DONE for t in trials)
-    console.print(f"[green]campaign: {done}/{len(trials)} trials completed[/]; index {folder / 'campaign.csv'}")
+    console.print(f"[green]campaign: {done}/{len(trials)} trials completed[/]; index {escape(str(folder / 'campaign.csv'))}",
+                  highlight=False, soft_wrap=True)
     return 0
 
 

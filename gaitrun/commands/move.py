@@ -45,5 +45,5 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 bus.set_servos([])
     console.print(f"{joint.name}: {start:+.1f}° -> {args.angle:+.1f}° in {duration:.2f} s (peak {args.speed:g}°/s); "
                   f"reads {end.angle_deg:+.1f}° ({end.ticks} ticks); torque {'held on' if args.hold else 'off'}",
-                  highlight=False)
+                  highlight=False, markup=False)
     return 0

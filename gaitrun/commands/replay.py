@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 
 from gaitrun import bench
 from gaitrun.errors import GaitrunError
@@ -52,11 +53,11 @@ def run(args: argparse.Namespace, console: Console) -> int:
     with bench.open_port(args, robot) as (port, _vb):
         if not args.quiet:
             console.print(f"replaying {args.run_dir} on {robot.name}: {len(rec.t)} gait ticks at {rec.rate_hz:g} Hz "
-                          f"({rec.cycles} cycles at {rec.freq_hz:g} Hz) on {port}", highlight=False)
+                          f"({rec.cycles} cycles at {rec.freq_hz:g} Hz) on {port}", highlight=False, markup=False)
         result = Replay(robot, rec, options, console, confirm=confirm).run(port)
     if result.exit_code == 0:
         if not args.quiet:
-            console.print(f"[green]{result.stop_reason}:[/] log {result.log_path}", highlight=False)
+            console.print(f"[green]{result.stop_reason}:[/] log {escape(str(result.log_path))}", highlight=False)
     else:
         raise GaitrunError(f"{result.stop_reason.removeprefix('error: ')} (log {result.log_path})")
     return 0

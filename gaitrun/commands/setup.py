@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 
 from gaitrun import bench
 from gaitrun.errors import GaitrunError
@@ -46,13 +47,13 @@ def run(args: argparse.Namespace, console: Console) -> int:
         todo = [j for j in robot.joints if j.name not in progress]
         if len(todo) < len(robot.joints):
             console.print(f"resuming: {len(robot.joints) - len(todo)} of {len(robot.joints)} joints done earlier "
-                          f"({path}); --restart to start over", highlight=False)
+                          f"({path}); --restart to start over", highlight=False, markup=False)
     baud = robot.bus.baud_rate
     with bench.open_port(args, robot, factory="one") as (port, vb):
         with Bus(port, [], baud, latency_ms=args.latency_ms) as bus:
             try:
                 for joint in todo:
-                    bench.ask(console, f"Connect only the servo for [bold]{joint.name}[/] ({joint.model}) and press "
+                    bench.ask(console, f"Connect only the servo for [bold]{escape(joint.name)}[/] ({joint.model}) and press "
                                        "Enter")
                     if vb is not None:  # the simulated user plugs it in
                         vb.connect_only(robot.joints.index(joint))
@@ -63,12 +64,12 @@ def run(args: argparse.Namespace, console: Console) -> int:
                     change = assign(bus, servo, joint.id, baud)
                     what = "already right, nothing written" if change.id is None and change.baud is None else \
                         f"ID {servo.id} at {servo.baud} bps -> ID {joint.id} at {baud} bps"
-                    console.print(f"[green]{joint.name}:[/] {servo.model} {what}; verified", highlight=False)
+                    console.print(f"[green]{escape(joint.name)}:[/] {servo.model} {what}; verified", highlight=False)
                     progress[joint.name] = {"id": joint.id, "baud": baud, "model": joint.model,
                                             "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
                     if keep:
                         _write_progress(path, robot, progress)
-                bench.ask(console, f"Connect all {len(robot.joints)} servos of {robot.name} and press Enter")
+                bench.ask(console, f"Connect all {len(robot.joints)} servos of {escape(robot.name)} and press Enter")
                 if vb is not None:
                     vb.connect(vb.pool)
                 bus.set_baud(baud)
@@ -76,8 +77,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 bus.verify()
             finally:
                 bus.set_servos([])  # torque stays off (set-up never enables it)
-    console.print(f"[green]ok:[/] every servo of {robot.name} answers at its ID with its model at {baud} bps; "
-                  f"next: `gaitrun calibrate {args.robot}`", highlight=False)
+    console.print(f"[green]ok:[/] every servo of {escape(robot.name)} answers at its ID with its model at {baud} bps; "
+                  f"next: `gaitrun calibrate {escape(str(args.robot))}`", highlight=False)
     return 0
 
 

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
             if on:
                 bus.set_servos([])  # leave torque on when the port closes (the only command that does)
     names = ", ".join(j.name for j in joints) if args.joints else f"all {len(joints)} joints"
-    console.print(f"torque {args.state} ({names} of {robot.name}; read back)", highlight=False)
+    console.print(f"torque {args.state} ({names} of {robot.name}; read back)", highlight=False, markup=False)
     if on and args.dry_run:
         console.print("dry run: the virtual bus ends with this command", highlight=False)
     return 0

@@ -90,7 +90,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
             err = Console(stderr=True)
             err.print(f"{robot.name}: {_describe(vb.pool)}" + (f" (factory-fresh, {args.factory})" if args.factory else "")
                       + (f"; faults: {'; '.join(faults.describe())}" if faults.any else "")
-                      + "; Ctrl-C stops", highlight=False, soft_wrap=True)
+                      + "; Ctrl-C stops", highlight=False, soft_wrap=True, markup=False)
             if args.factory == "one":
                 _plug_on_request(vb, err, stop, previous)
             while not stop.wait(0.5):
@@ -108,10 +108,10 @@ def run(args: argparse.Namespace, console: Console) -> int:
 def _plug_on_request(vb, err: Console, stop: threading.Event, previous: dict) -> None:
     """One-at-a-time set-up: Enter on stdin or SIGUSR1 connects the next servo alone."""
     def plug(*_args) -> None:
-        err.print(vb.connect_next(), highlight=False)
+        err.print(vb.connect_next(), highlight=False, markup=False)
 
     err.print(f"servo 1 of {len(vb.pool)} ({vb.pool[0].model.name}) connected alone; "
-              "Enter (or SIGUSR1) connects the next", highlight=False)
+              "Enter (or SIGUSR1) connects the next", highlight=False, markup=False)
     previous[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, plug)
 
     def read_lines() -> None:
