@@ -102,6 +102,11 @@ class RunLog:
         self.present = CsvStream(self.path / "present.csv", header, flush_every)
         return self.present
 
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` has written the ``stop`` event (events.jsonl is finished)."""
+        return self._events.closed
+
     def event(self, kind: str, message: str = "", **data: Any) -> None:
         record = {"time": local_iso_now(), "t_mono": time.monotonic(), "kind": kind, "message": message, **data}
         self._events.write(json.dumps(record, default=str) + "\n")

@@ -135,7 +135,7 @@ class Experiment:
         name = signal.Signals(signum).name
         self.interrupts += 1
         self.stop_signal = self.stop_signal or name
-        if self.log is not None:
+        if self.log is not None and not self.log.closed:  # a signal while meta.json is written: nothing to add
             self.log.event("signal", name, count=self.interrupts, phase=self.phase)
         if self.phase == "closing":
             return  # the torque-off runs to its end

@@ -202,6 +202,8 @@ def test_repeated_interrupts_cannot_cut_torque_off_short(tmp_path):
             run.signal(signal.SIGINT)
             time.sleep(0.03)
         code, out, err = run.finish()
+        assert run.meta()["stop_reason"] != "running", (code, out[-2000:], err[-3000:],
+                                                         (run.run_dir / "events.jsonl").read_text()[-3000:])
         meta, events = check_logs(run)
         # 130; or killed by a SIGINT that came after the run had ended (a shell shows that as 130 too)
         assert code in (130, -signal.SIGINT)

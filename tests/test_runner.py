@@ -150,6 +150,29 @@ def test_sigint_mid_run_ramps_out_and_leaves_torque_off(tmp_path):
     assert kinds[-2:] == ["torque_off", "stop"]
 
 
+def test_a_signal_while_the_log_is_finished_still_leaves_a_finished_meta(tmp_path, monkeypatch):
+    # A stop signal between the events' stop line and meta.json (a Ctrl-C storm at the end of a
+    # run) once raised from the handler (logging to the closed events file), so meta.json kept
+    # "running". The signal is sent from inside the last meta.json write: deterministic.
+    from gaitrun.driver.runlog import RunLog
+
+    write_meta = RunLog.write_meta
+
+    def write_meta_with_a_signal(self):
+        if self.meta["stop_reason"] != "running":  # close() has begun: the stop line is written
+            os.kill(os.getpid(), signal.SIGINT)  # delivered to the runner's handler at once
+        write_meta(self)
+
+    monkeypatch.setattr(RunLog, "write_meta", write_meta_with_a_signal)
+    robot = load_robot("quadruped")
+    gait = make_gait(robot, 0.75, 0.25, rule(robot, 0.75, 0.25), freq_hz=2.0)
+    with VirtualBus.from_robot(robot) as vb:
+        result = run_experiment(tmp_path, robot, gait, vb, cycles=1, rate_hz=50.0)
+    meta, _, events = read_log(result.log_path)
+    assert result.exit_code == 0 and meta["stop_reason"] == "completed" and "end_time" in meta
+    assert events[-1]["kind"] == "stop"
+
+
 def test_injected_overload_stops_the_run_naming_the_servo(tmp_path):
     robot = load_robot("hexapod")
     gait = make_gait(robot, 0.5, 0.3, freq_hz=1.0)
