@@ -163,7 +163,7 @@ class Gait:
     def describe(self) -> dict:
         """Parameters as plain data (run logs, JSON)."""
         return {
-            "D": self.D, "phi": self.phi, "body": self.coordination.mode.value, "phase_offset": self.phase_offset,
+            "D": self.D, "phi": self.phi, "body": self.coordination.mode.choice, "phase_offset": self.phase_offset,
             "phase_offset_source": self.coordination.source,
             "amp_shoulder_deg": self.amp_shoulder_deg, "amp_body_deg": self.amp_body_deg,
             "freq_hz": self.freq_hz, "lift_smoothing": self.lift_smoothing,

@@ -65,6 +65,11 @@ class BodyMode(_Named):
         """How output names the mode: a ``--body`` choice, or that phi_0 was given (--phase-offset)."""
         return "phi_0 given" if self is BodyMode.OFFSET else self.value
 
+    @property
+    def choice(self) -> str | None:
+        """The ``--body`` choice for machine output (JSON, meta.json); None when phi_0 was given."""
+        return None if self is BodyMode.OFFSET else self.value
+
 
 class JointKind(_Named):
     """What a joint does; its name in a robot file says it (L1.lift, P2.shoulder, body3, ...)."""

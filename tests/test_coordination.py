@@ -70,7 +70,7 @@ def test_make_gait_takes_the_resolved_value(hexapod):
     with pytest.raises(TypeError, match="resolved Coordination"):
         make_gait(hexapod, 0.5, 0.3, "gm")
     d = make_gait(hexapod, 0.5, 0.3, explicit(-2.0)).describe()  # what a run log's meta.json records
-    assert (d["body"], d["phase_offset"], d["phase_offset_source"]) == ("offset", -2.0, "given")
+    assert (d["body"], d["phase_offset"], d["phase_offset_source"]) == (None, -2.0, "given")  # no --body choice: phi_0 given
 
 
 def test_dispatcher_resolves_every_mode(hexapod):

@@ -31,7 +31,7 @@ def test_predict_rule_and_explicit_offset(capsys):
     assert rule["phase_offset"] == pytest.approx(-0.25 * 3.141592653589793)
     assert main(["predict", "quadruped", "--D", "3/4", "--phi", "0.25", "--phase-offset=-0.25pi", "--json"]) == 0
     given = json.loads(capsys.readouterr().out)
-    assert given["body"] == "offset" and given["bl_per_cycle"] == pytest.approx(rule["bl_per_cycle"])
+    assert given["body"] is None and given["phase_offset_source"] == "given" and given["bl_per_cycle"] == pytest.approx(rule["bl_per_cycle"])
 
 
 def test_predict_table_output(capsys):

@@ -107,7 +107,7 @@ class _Predictions:
         key = (round(D, 9), round(phi, 9), body, None if phase_offset is None else round(phase_offset, 9))
         if key not in self.cache:
             try:
-                if body == "offset":
+                if not body:  # phi_0 given, no --body choice
                     p = predict(self.robot, D, phi, phase_offset=phase_offset)
                 else:
                     p = predict(self.robot, D, phi, body=body)
@@ -117,13 +117,19 @@ class _Predictions:
         return self.cache[key]
 
 
+def _body_choice(gait: dict) -> str:
+    """meta.json's ``gait.body`` as a ``--body`` choice; "" when phi_0 was given (older logs say "offset")."""
+    body = gait.get("body")
+    return "" if body in (None, "offset") else str(body)
+
+
 def _trial_row(m: Match, meta: dict, robot, options: AnalysisOptions, model) -> dict:
     g = meta["gait"]
     row = {"kind": "trial", "trial": m.run.trial, "gait": m.run.gait, "D": g.get("D"), "phi": g.get("phi"),
-           "body": g.get("body"), "phase_offset": g.get("phase_offset"), "run": m.run.run_dir.name,
+           "body": _body_choice(g), "phase_offset": g.get("phase_offset"), "run": m.run.run_dir.name,
            "take": m.take.path.name if m.take is not None else "", "matched_by": m.method, "n_trials": 1}
     notes = [m.note] if m.note else []
-    row["predicted_bl"], row["predicted_stability"] = model(float(g["D"]), float(g["phi"]), str(g.get("body")),
+    row["predicted_bl"], row["predicted_stability"] = model(float(g["D"]), float(g["phi"]), row["body"],
                                                              g.get("phase_offset"))
     if m.take is None:
         row["notes"] = m.method
@@ -197,7 +203,7 @@ def _gait_rows(trials: list[dict]) -> list[dict]:
 def _curves(robot, gait_rows: list[dict], model) -> dict[tuple[float, str], tuple[np.ndarray, np.ndarray]]:
     """Model BL/cycle against phi for every (D, body mode) of the campaign (not explicit offsets)."""
     curves = {}
-    for D, body in dict.fromkeys((float(r["D"]), str(r["body"])) for r in gait_rows if r["body"] != "offset"):
+    for D, body in dict.fromkeys((float(r["D"]), str(r["body"])) for r in gait_rows if r["body"]):
         phis = np.unique(np.concatenate([CURVE_PHIS, [float(r["phi"]) for r in gait_rows
                                                       if float(r["D"]) == D and r["body"] == body]]))
         bl = np.array([model(D, float(p), body, None)[0] for p in phis], dtype=float)

@@ -106,7 +106,7 @@ def plot_analysis(a: Analysis, path: str | Path, *, predicted_bl_per_cycle: floa
     return path
 
 
-BODY_LABELS = {"none": "straight back", "gm": "GM coordinated", "rule": "sub-unit rule", "offset": "explicit phi_0"}
+BODY_LABELS = {"none": "straight back", "gm": "GM coordinated", "rule": "sub-unit rule", "": "explicit phi_0"}
 
 
 def plot_campaign(gait_rows: list[dict], curves: dict, path: str | Path, *, title: str = "") -> Path:

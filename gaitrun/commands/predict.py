@@ -34,7 +34,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if args.json:
         console.file.write(json.dumps(p.as_json()) + "\n")
         return 0
-    t = Table(title=f"{p.robot}: D = {p.D:.3g}, phi_lat = {p.phi:.3g}, body = {p.body} (model prediction)",
+    t = Table(title=f"{p.robot}: D = {p.D:.3g}, phi_lat = {p.phi:.3g}, body = {p.body or 'phi_0 given'} (model prediction)",
               box=None, show_header=False, padding=(0, 2))
     t.add_column(style="bold")
     t.add_column()

@@ -28,7 +28,7 @@ class Prediction:
     robot: str
     D: float
     phi: float
-    body: str  # 'none' | 'rule' | 'gm' | 'offset'
+    body: str | None  # the --body choice ('none' | 'rule' | 'gm'); None when phi_0 was given
     phase_offset: float | None  # rad; None with a straight back
     phase_offset_source: str
     bl_per_cycle: float
@@ -80,7 +80,7 @@ def predict(robot: Robot, D: float | None = None, phi: float | None = None, body
     frac, unstable = stability(b, D, phi, phi0 or 0.0, amp)
     x, y, th = path.displacement
     return Prediction(
-        robot=robot.name, D=D, phi=phi, body=mode.value, phase_offset=None if phi0 is None else wrap(phi0),
+        robot=robot.name, D=D, phi=phi, body=mode.choice, phase_offset=None if phi0 is None else wrap(phi0),
         phase_offset_source=source, bl_per_cycle=float(travel(b, path.displacement) / b.body_length),
         displacement={"x": float(x / b.body_length), "y": float(y / b.body_length), "theta": float(th)},
         stability=frac, unstable=unstable, converged=path.converged, steps=path.steps,
