@@ -535,8 +535,12 @@ class Bus:
     # ---- discovery -----------------------------------------------------------------
     def scan(self, ids: Iterable[int] = range(0, 253),
              protocols: Sequence[wire.Protocol] = (wire.Protocol.V2, wire.Protocol.V1), *,
-             latency_ms: float | None = SCAN_LATENCY_MS) -> list[Found]:
+             latency_ms: float | None = SCAN_LATENCY_MS,
+             progress: Callable[[wire.Protocol, int, int], None] | None = None) -> list[Found]:
         """Every servo that answers a ping, per protocol, sorted by ID (no retries).
+
+        ``progress(protocol, done, total)`` is called as the IDs of each protocol are covered
+        (once for a broadcast, after every ping otherwise), for a progress bar.
 
         Protocol 2.0 over more than a few IDs uses one broadcast PING (~0.8 s for all 253);
         otherwise each ID is pinged, costing 2 x latency + 2 ms when nobody answers: with
@@ -562,16 +566,19 @@ class Bus:
                         result = COMM_RX_CORRUPT
                     if result == COMM_SUCCESS:
                         found += [Found(i, protocol, answers[i][0]) for i in ids if i in answers]
+                    if result in (COMM_SUCCESS, COMM_RX_TIMEOUT):  # a timeout: nobody on 2.0 at this rate
+                        if progress is not None:
+                            progress(protocol, len(ids), len(ids))
                         continue
-                    if result == COMM_RX_TIMEOUT:  # not a byte came back: nobody on 2.0 at this rate
-                        continue
-                for servo_id in ids:  # one by one (also when the broadcast reply was garbled)
+                for done, servo_id in enumerate(ids, 1):  # one by one (also when the broadcast reply was garbled)
                     try:
                         number, result, _ = self.call("ping", ph.ping, servo_id, servo=servo_id, protocol=protocol)
                     except CorruptReply:
-                        continue
+                        result = None
                     if result == COMM_SUCCESS:
                         found.append(Found(servo_id, protocol, number))
+                    if progress is not None:
+                        progress(protocol, done, len(ids))
         finally:
             port.latency_ms = saved
         return sorted(found, key=lambda f: (f.id, f.protocol))

@@ -187,6 +187,16 @@ def test_wide_protocol2_scan_uses_one_broadcast_ping(quadruped):
         assert [(f.id, f.protocol) for f in bus.scan(range(9, 12), (1.0, 2.0), latency_ms=None)] == [(10, 1.0)]
 
 
+def test_scan_reports_progress_per_protocol(quadruped):
+    calls = []
+    with VirtualBus.from_robot(quadruped) as vb, Bus(vb.port, []) as bus:
+        bus.scan(range(253), (2.0,), progress=lambda *a: calls.append(a))
+        assert calls == [(2.0, 253, 253)]  # one broadcast covers every ID
+        calls.clear()
+        bus.scan(range(7, 12), (2.0, 1.0), latency_ms=None, progress=lambda *a: calls.append(a))
+        assert calls == [(2.0, n, 5) for n in range(1, 6)] + [(1.0, n, 5) for n in range(1, 6)]  # one per ping
+
+
 def test_reads_retry_a_bounded_number_of_times(quadruped):
     with VirtualBus.from_robot(quadruped, Faults(drop_rate=1.0)) as vb, Bus(vb.port, quadruped, retries=2) as bus:
         with pytest.raises(ServoTimeout):

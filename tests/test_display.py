@@ -86,3 +86,18 @@ def test_piped_output_is_one_line_per_cycle_and_quiet_keeps_the_log_line(tmp_pat
     (run,) = (tmp_path / "b").iterdir()
     assert proc.returncode == 0 and proc.stdout.splitlines() == [proc.stdout.splitlines()[0]]
     assert proc.stdout.startswith("completed: ") and proc.stdout.rstrip().endswith(f"log {run}")
+
+
+def test_scan_shows_progress_in_a_pty_and_nothing_when_piped():
+    from gaitrun.driver.virtual import VirtualBus
+    from gaitrun.robots import load_robot
+
+    with VirtualBus.from_robot(load_robot("quadruped")) as vb:
+        argv = ["scan", "--port", vb.port, "--protocol", "1", "--ids", "0-30"]
+        lines = screen_lines(run_in_pty(argv))
+        piped = subprocess.run([sys.executable, "-m", "gaitrun", *argv], capture_output=True, text=True)
+    bars = [line for line in lines if line.startswith("scanning Protocol 1.0")]
+    assert bars and re.search(r" 31/31 IDs", bars[-1]), lines  # every ID of the range counted
+    assert all(len(line) <= 80 for line in bars)
+    assert piped.returncode == 0 and "scanning" not in piped.stdout + piped.stderr
+    assert "1 servo(s) found" in " ".join(lines) and "1 servo(s) found" in piped.stdout  # the quadruped's one AX-12A (ID 10)
