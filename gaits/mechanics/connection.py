@@ -24,6 +24,18 @@ def body_velocity(body: Body, D: float, phi: float, phase_c, phase_b, rate_c=1.0
     return solve(kin.r, w, contact_law(body, kin), **solver_options)
 
 
+def torus_interpolate(values: np.ndarray, phase_c, phase_b) -> np.ndarray:
+    """Bilinear periodic interpolation of grid values (n, n, ...) (``shape_grid`` layout) at shapes."""
+    n = values.shape[0]
+    u, v = np.mod(phase_c, TWO_PI) * (n / TWO_PI), np.mod(phase_b, TWO_PI) * (n / TWO_PI)
+    i, j = np.floor(u).astype(int), np.floor(v).astype(int)
+    fu, fv = (u - i)[..., None], (v - j)[..., None]
+    i, j = i % n, j % n
+    i1, j1 = (i + 1) % n, (j + 1) % n
+    return ((1 - fu) * ((1 - fv) * values[i, j] + fv * values[i, j1])
+            + fu * ((1 - fv) * values[i1, j] + fv * values[i1, j1]))
+
+
 def shape_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
     """Periodic grid (phase_c, phase_b), each (n, n), endpoint excluded, 'ij' indexing."""
     g = np.arange(n) * (TWO_PI / n)

@@ -57,6 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gaitrun.gaits.mechanics import linalg
 from gaitrun.gaits.mechanics.kinematics import Body, Kinematics
 from gaitrun.gaits.mechanics.stability import inside_hull
 from gaitrun.robots.description import RFT_COEFFICIENTS, GroundModel
@@ -117,7 +118,7 @@ class ContactLaw:
         return f, np.stack((np.stack((a, b), -1), np.stack((c, d), -1)), -2)
 
 
-def _reference(kf, kb, kn):
+def reference_coefficient(kf, kb, kn):
     """The coefficient that scales eps in the regularisation (sign-independent, smooth)."""
     return np.sqrt(0.25 * (kf * kf + kb * kb) + 0.5 * kn * kn)
 
@@ -125,58 +126,72 @@ def _reference(kf, kb, kn):
 def dissipation(kf, kb, kn, tx, ty, vx, vy, eps, ct=None, cn=None):
     """P = sqrt(k_t^2 (v.t)^2 + k_n^2 (v.n)^2 + k_ref^2 eps^2) [+ c_t sqrt((v.t)^2 + eps^2) +
     c_n sqrt((v.n)^2 + eps^2)] per contact: F = -dP/dv."""
-    vt = vx * tx + vy * ty
-    vn = vy * tx - vx * ty
-    kt = np.where(vt > 0, kf, kb)
-    ref = _reference(kf, kb, kn)
-    p = np.sqrt(kt * kt * vt * vt + kn * kn * vn * vn + ref * ref * eps * eps)
-    if ct is not None:
-        p = p + ct * np.sqrt(vt * vt + eps * eps) + cn * np.sqrt(vn * vn + eps * eps)
-    return p
+    vt, vn = vx * tx + vy * ty, vy * tx - vx * ty
+    return axial_law(kf * kf, kb * kb, kn * kn, reference_coefficient(kf, kb, kn) ** 2, vt, vn, eps * eps, ct, cn,
+                     forces=False)[2]
 
 
 def force_components(kf, kb, kn, tx, ty, vx, vy, eps, jacobian=True, ct=None, cn=None):
-    """The force law by components: (fx, fy) and, if asked, dF/dv = [[a, b], [c, d]].
+    """The force law by x, y components: (fx, fy) and, if asked, dF/dv = [[a, b], [c, d]].
 
-    Elliptic term: F = -C v / s with C = k_t^2 t t^T + k_n^2 n n^T, n = (-t_y, t_x),
-    s = sqrt(v^T C v + k_ref^2 eps^2): the gradient of the convex dissipation P (maximum
-    dissipation on an elliptic limit set); dF/dv = -C / s + (C v)(C v)^T / s^3 is symmetric.
-    Box term (``ct``, ``cn``): F = -c_t (v.t) / q_t t - c_n (v.n) / q_n n, q = sqrt(u^2 + eps^2),
-    dF/dv = -c_t eps^2 / q_t^3 t t^T - c_n eps^2 / q_n^3 n n^T.
+    ``axial_law`` in the contact's axes, turned into the plane's: with R = [t n],
+    F = R (f_t, f_n) and dF/dv = R (-diag(d_t, d_n) + e e^T / s) R^T (symmetric).
     """
-    vt = vx * tx + vy * ty
-    vn = vy * tx - vx * ty
-    kt = np.where(vt > 0, kf, kb)
-    kt2, kn2 = kt * kt, kn * kn
-    ref = _reference(kf, kb, kn)
-    s2 = kt2 * vt * vt + kn2 * vn * vn + ref * ref * eps * eps
-    inv = np.where(s2 > 0, 1.0 / np.sqrt(np.where(s2 > 0, s2, 1.0)), 0.0)  # swing contacts: no force
-    gx = kt2 * vt * tx - kn2 * vn * ty  # C v
-    gy = kt2 * vt * ty + kn2 * vn * tx
-    fx, fy = -gx * inv, -gy * inv
-    if ct is not None:
-        e2 = eps * eps
-        qt2, qn2 = vt * vt + e2, vn * vn + e2
-        it = np.where(qt2 > 0, 1.0 / np.sqrt(np.where(qt2 > 0, qt2, 1.0)), 0.0)
-        in_ = np.where(qn2 > 0, 1.0 / np.sqrt(np.where(qn2 > 0, qn2, 1.0)), 0.0)
-        bt, bn = ct * vt * it, cn * vn * in_  # force magnitudes along -t and -n
-        fx = fx - bt * tx + bn * ty
-        fy = fy - bt * ty - bn * tx
+    vt, vn = vx * tx + vy * ty, vy * tx - vx * ty
+    ft, fn, _, *jac = axial_law(kf * kf, kb * kb, kn * kn, reference_coefficient(kf, kb, kn) ** 2, vt, vn, eps * eps, ct, cn,
+                                jacobian=jacobian)
+    fx, fy = ft * tx - fn * ty, ft * ty + fn * tx
     if not jacobian:
         return fx, fy
-    cxx = kt2 * tx * tx + kn2 * ty * ty
-    cxy = (kt2 - kn2) * tx * ty
-    cyy = kt2 * ty * ty + kn2 * tx * tx
-    inv3 = inv ** 3
-    a = -cxx * inv + gx * gx * inv3
-    off = -cxy * inv + gx * gy * inv3
-    d = -cyy * inv + gy * gy * inv3
-    if ct is not None:
-        wt, wn = ct * e2 * it ** 3, cn * e2 * in_ ** 3
-        a = a - wt * tx * tx - wn * ty * ty
-        off = off - (wt - wn) * tx * ty
-        d = d - wt * ty * ty - wn * tx * tx
+    dt, dn, et, en, inv = jac
+    ex, ey = et * tx - en * ty, et * ty + en * tx
+    a = inv * ex * ex - dt * tx * tx - dn * ty * ty
+    off = inv * ex * ey - (dt - dn) * tx * ty
+    d = inv * ey * ey - dt * ty * ty - dn * tx * tx
     return fx, fy, a, off, off, d
+
+
+def axial_law(kf2, kb2, kn2, ref2, vt, vn, e2, ct=None, cn=None, *, jacobian=False, forces=True, positive=False):
+    """The force law in a contact's own axes: v = (v_t, v_n) along t and n = t turned +90 degrees.
+
+    Squared coefficients k_f^2, k_b^2 (None: equal to k_f^2), k_n^2, k_ref^2 and eps^2. Elliptic term: s = sqrt(k_t^2 v_t^2
+    + k_n^2 v_n^2 + k_ref^2 eps^2), e = -(k_t^2 v_t, k_n^2 v_n) / s = -dP/dv with P = s (k_t = k_f
+    when v_t > 0, else k_b); dF/dv = -diag(k_t^2, k_n^2) / s + e e^T / s. Box term (``ct``, ``cn``):
+    P += c_t q_t + c_n q_n, q = sqrt(v^2 + eps^2), F -= (c_t v_t / q_t, c_n v_n / q_n), dF/dv -=
+    diag(c_t eps^2 / q_t^3, c_n eps^2 / q_n^3).
+
+    Returns (f_t, f_n, P) and, with ``jacobian``, (d_t, d_n, e_t, e_n, 1 / s) such that
+    dF/dv = -diag(d_t, d_n) + e e^T / s; ``forces=False`` gives (None, None, P). Where s = 0 (a swing
+    contact without regularisation) there is no force; ``positive`` promises s, q > 0 (skips the guards).
+    """
+    kt2 = kf2 if kb2 is None else np.where(vt > 0, kf2, kb2)
+    at, an = kt2 * vt, kn2 * vn
+    s2 = at * vt + an * vn + ref2 * e2
+    if positive:
+        inv = 1.0 / np.sqrt(s2)
+    else:
+        inv = np.where(s2 > 0, 1.0 / np.sqrt(np.where(s2 > 0, s2, 1.0)), 0.0)
+    p = s2 * inv
+    if ct is not None:
+        qt2, qn2 = vt * vt + e2, vn * vn + e2
+        if positive:
+            it, in_ = 1.0 / np.sqrt(qt2), 1.0 / np.sqrt(qn2)
+        else:
+            it = np.where(qt2 > 0, 1.0 / np.sqrt(np.where(qt2 > 0, qt2, 1.0)), 0.0)
+            in_ = np.where(qn2 > 0, 1.0 / np.sqrt(np.where(qn2 > 0, qn2, 1.0)), 0.0)
+        p = p + ct * qt2 * it + cn * qn2 * in_
+    if not forces:
+        return None, None, p
+    et, en = -at * inv, -an * inv
+    ft, fn = et, en
+    if ct is not None:
+        ft, fn = ft - ct * vt * it, fn - cn * vn * in_
+    if not jacobian:
+        return ft, fn, p
+    dt, dn = kt2 * inv, kn2 * inv
+    if ct is not None:
+        dt, dn = dt + ct * e2 * it ** 3, dn + cn * e2 * in_ ** 3
+    return ft, fn, p, dt, dn, et, en, inv
 
 
 # -- normal loads -----------------------------------------------------------------------------
@@ -220,8 +235,8 @@ def _min_norm_loads(r, stance, weight):
     scale = np.sqrt((np.einsum("nki,nki->nk", r, r) * m).sum(1) / np.maximum(m.sum(1), 1))
     A = np.concatenate((np.ones(r.shape[:2] + (1,)), r / np.maximum(scale, 1e-12)[:, None, None]), axis=-1)
     A = A * m[..., None]  # (n, K, 3): swing contacts drop out; loads in units of W, b = e_1
-    eye = 1e-12 * np.eye(3)
-    lam = np.linalg.solve(np.einsum("nki,nkj->nij", A, A) + eye, np.broadcast_to([1.0, 0.0, 0.0], (len(A), 3))[..., None])[..., 0]
+    lam = linalg.solve(linalg.entries(np.einsum("nki,nkj->nij", A, A)), np.broadcast_to([1.0, 0.0, 0.0], (len(A), 3)),
+                       1e-12)
     z = np.einsum("nki,ni->nk", A, lam)
     todo = np.flatnonzero((z < 0).any(axis=1))  # rows whose unconstrained loads are not all >= 0
     z = np.maximum(z, 0.0)
@@ -235,8 +250,7 @@ def _min_norm_loads(r, stance, weight):
         todo, a, la, za, g = todo[keep], a[keep], la[keep], za[keep], g[keep]
         if todo.size == 0:
             break
-        H = np.einsum("nki,nkj->nij", a * (za > 0)[..., None], a) + eye
-        step = np.linalg.solve(H, g[..., None])[..., 0]
+        step = linalg.solve(linalg.entries(np.einsum("nki,nkj->nij", a * (za > 0)[..., None], a)), g, 1e-12)
         f0 = la[:, 0] - 0.5 * (za * za).sum(1)
         slope = np.einsum("ni,ni->n", g, step)
         t = np.ones(len(todo))
@@ -256,7 +270,10 @@ def _nearest_edge_loads(r, stance, weight):
     the two contacts of the segment it lies on (every segment between stance contacts is tried,
     a contact alone included: the nearest point of the hull lies on one of them)."""
     n, k = stance.shape
-    i, j = np.triu_indices(k)
+    # stance contacts first, in their order (pairs with a swing contact are never chosen)
+    order = np.argsort(~stance, axis=1, kind="stable")[:, :max(int(stance.sum(axis=1).max(initial=1)), 1)]
+    r, stance = np.take_along_axis(r, order[..., None], axis=1), np.take_along_axis(stance, order, axis=1)
+    i, j = np.triu_indices(order.shape[1])
     p, q = r[:, i], r[:, j]  # (n, P, 2)
     d = q - p
     dd = np.einsum("npi,npi->np", d, d)
@@ -269,8 +286,8 @@ def _nearest_edge_loads(r, stance, weight):
     rows = np.arange(n)
     out = np.zeros((n, k))
     tb = t[rows, best]
-    np.add.at(out, (rows, i[best]), weight * (1.0 - tb))
-    np.add.at(out, (rows, j[best]), weight * tb)
+    np.add.at(out, (rows, order[rows, i[best]]), weight * (1.0 - tb))
+    np.add.at(out, (rows, order[rows, j[best]]), weight * tb)
     return out
 
 

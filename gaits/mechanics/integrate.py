@@ -34,8 +34,12 @@ def inverse(g: np.ndarray) -> np.ndarray:
 
 
 def integrate(xi: np.ndarray, step: float) -> np.ndarray:
-    """Net pose of the product of exponentials of xi[..., i, :] * step, i in order."""
-    g = np.zeros(xi.shape[:-2] + (3,))
-    for e in se2_exp(np.moveaxis(xi, -2, 0) * step):
-        g = compose(g, e)
-    return g
+    """Net pose of the product of exponentials of xi[..., i, :] * step, i in order (the product is
+    associative: neighbours are composed pairwise, log2 of the steps rounds of vectorised products)."""
+    g = se2_exp(np.moveaxis(xi, -2, 0) * step)
+    if g.shape[0] == 0:
+        return np.zeros(xi.shape[:-2] + (3,))
+    while g.shape[0] > 1:
+        pairs = compose(g[0:-1:2], g[1::2])
+        g = np.concatenate((pairs, g[-1:])) if g.shape[0] % 2 else pairs
+    return g[0]

@@ -145,7 +145,11 @@ def shoulder_rate(psi, D, amplitude):
 
 
 def _rot(v, angle):
-    c, s = np.cos(angle), np.sin(angle)
+    return _turn(v, np.cos(angle), np.sin(angle))
+
+
+def _turn(v, c, s):
+    """v (..., 2) turned by the angle whose cosine and sine are c, s."""
     return np.stack((c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]), axis=-1)
 
 
@@ -154,12 +158,11 @@ def _perp(v):
     return np.stack((-v[..., 1], v[..., 0]), axis=-1)
 
 
-def kinematics(body: Body, D: float, phi: float, phase_c, phase_b, amp_body: float | None = None) -> Kinematics:
-    """Contact kinematics at shapes (phase_c[i], phase_b[i]); ``amp_body`` overrides A_alpha (rad)."""
-    pc = np.atleast_1d(np.asarray(phase_c, dtype=float))
-    pb = np.broadcast_to(np.asarray(phase_b, dtype=float), pc.shape)
-    n, m = pc.size, body.nodes
-    a_b = body.body_amplitude(phi) if amp_body is None else float(amp_body)
+def _spine(body: Body, phi: float, a_b: float, pb: np.ndarray):
+    """What depends on phase_b alone, at phases pb (nb,): segment yaws beta and their rates dbeta
+    (nb, m); spine nodes p, dp (nb, m, 2) (node 1 at the origin); the centre of mass com, dcom (nb, 2)
+    and the mean segment yaw bbar, dbbar (nb,) (the body frame)."""
+    n, m = pb.size, body.nodes
     # Body wave (eq. 4, travelling with the contact wave: hildebrand.body_wave_phase) and
     # segment yaws (beta_1 = 0 before re-centring).
     wave = hb.body_wave_phase(pb[:, None], np.arange(1, m), phi)
@@ -179,40 +182,58 @@ def kinematics(body: Body, D: float, phi: float, phase_c, phase_b, amp_body: flo
     zero = np.zeros((n, 1, 2))
     p = np.concatenate((zero, np.cumsum(steps, axis=1)), axis=1)
     dp = np.concatenate((zero, np.cumsum(dsteps, axis=1)), axis=1)
-
-    pair, right = np.array(body.contact_pair), np.array(body.contact_right)
-    psi = hb.leg_phase(pc[:, None], pair, phi, right)
-    if body.legged:
-        side = np.where(right, -1.0, 1.0)
-        theta = hb.shoulder_angle(psi, D, body.amp_shoulder)
-        dtheta = shoulder_rate(psi, D, body.amp_shoulder)
-        stance = hb.contact(psi, D).astype(bool)
-        node = pair - 1
-        seg = beta[:, node]
-        local = np.stack((body.leg_length * np.sin(theta),
-                          side * (body.hip_half_width + body.leg_length * np.cos(theta))), axis=-1)
-        dlocal = np.stack((body.leg_length * np.cos(theta), -side * body.leg_length * np.sin(theta)), axis=-1)
-        arm = _rot(local, seg)
-        q = p[:, node] + arm
-        dq_c = _rot(dlocal, seg) * dtheta[..., None]
-        dq_b = dp[:, node] + _perp(arm) * dbeta[:, node, None]
-        foot = seg - side * theta
-    else:
-        stance = hb.contact(psi, D).astype(bool)
-        seg = beta
-        q, dq_b = p, dp
-        dq_c = np.zeros_like(q)
-        foot = seg
-
     # Body frame: centre of mass, mean segment yaw.
     bbar = beta.mean(axis=1)
     dbbar = dbeta.mean(axis=1)
     ubar = np.stack((np.cos(bbar), np.sin(bbar)), axis=-1)
     com = p.mean(axis=1) + body.com_offset * ubar
     dcom = dp.mean(axis=1) + body.com_offset * _perp(ubar) * dbbar[:, None]
-    r = _rot(q - com[:, None], -bbar[:, None])
-    dr_c = _rot(dq_c, -bbar[:, None])
-    dr_b = _rot(dq_b - dcom[:, None], -bbar[:, None]) - _perp(r) * dbbar[:, None, None]
-    nodes = _rot(p - com[:, None], -bbar[:, None])
+    return beta, dbeta, p, dp, com, dcom, bbar, dbbar
+
+
+def kinematics(body: Body, D: float, phi: float, phase_c, phase_b, amp_body: float | None = None) -> Kinematics:
+    """Contact kinematics at shapes (phase_c[i], phase_b[i]); ``amp_body`` overrides A_alpha (rad).
+
+    What depends on one phase alone (the spine and its angles' cosines on phase_b, the legs on
+    phase_c) is computed once per distinct value (a grid or a path repeats them) and gathered.
+    """
+    pc = np.atleast_1d(np.asarray(phase_c, dtype=float))
+    pb = np.broadcast_to(np.asarray(phase_b, dtype=float), pc.shape)
+    a_b = body.body_amplitude(phi) if amp_body is None else float(amp_body)
+    ub, ib = np.unique(pb, return_inverse=True)
+    uc, ic = np.unique(pc, return_inverse=True)
+    beta, dbeta, p, dp, com, dcom, bbar, dbbar = _spine(body, phi, a_b, ub)
+    back = (np.cos(-bbar)[:, None], np.sin(-bbar)[:, None])  # turning into the body frame (by -bbar)
+    nodes = _turn(p - com[:, None], *back)[ib]
+    com, dcom, dbbar, back = com[ib], dcom[ib], dbbar[ib], (back[0][ib], back[1][ib])
+
+    pair, right = np.array(body.contact_pair), np.array(body.contact_right)
+    psi = hb.leg_phase(uc[:, None], pair, phi, right)
+    stance = hb.contact(psi, D).astype(bool)[ic]
+    if body.legged:
+        side = np.where(right, -1.0, 1.0)
+        theta = hb.shoulder_angle(psi, D, body.amp_shoulder)
+        dtheta = shoulder_rate(psi, D, body.amp_shoulder)[ic]
+        local = np.stack((body.leg_length * np.sin(theta),
+                          side * (body.hip_half_width + body.leg_length * np.cos(theta))), axis=-1)[ic]
+        dlocal = np.stack((body.leg_length * np.cos(theta), -side * body.leg_length * np.sin(theta)), axis=-1)[ic]
+        node = pair - 1
+        seg = beta[:, node]
+        turn = (np.cos(seg)[ib], np.sin(seg)[ib])
+        seg = seg[ib]
+        arm = _turn(local, *turn)
+        q = p[:, node][ib] + arm
+        dq_c = _turn(dlocal, *turn) * dtheta[..., None]
+        dq_b = dp[:, node][ib] + _perp(arm) * dbeta[:, node][ib][..., None]
+        foot = seg - side * theta[ic]
+    else:
+        seg = beta[ib]
+        q, dq_b = p[ib], dp[ib]
+        dq_c = np.zeros_like(q)
+        foot = seg
+    bbar = bbar[ib]
+    r = _turn(q - com[:, None], *back)
+    dr_c = _turn(dq_c, *back)
+    dr_b = _turn(dq_b - dcom[:, None], *back) - _perp(r) * dbbar[:, None, None]
     return Kinematics(r=r, dr_c=dr_c, dr_b=dr_b, stance=stance, yaw=seg - bbar[:, None],
                       foot_yaw=foot - bbar[:, None], nodes=nodes)

@@ -8,7 +8,9 @@ integrals (``steps`` points) of 9 offsets spanning the best line's neighbours, i
 solve; the vertex of the parabola through the best three is evaluated exactly and kept if it
 is better. (A sequential scipy.optimize.minimize_scalar refinement of the same scan gave the
 same BL/cycle to five digits and phi_0 within 0.025 rad, the maxima being flat, for 40 % more
-time in total; benchmarks/README.md.)
+time in total; benchmarks/README.md.) The solves start from neighbouring shapes' answers: the scan
+from a half-size grid's, the refinement from the scan's (bilinear on the torus); the answers are
+the same balances (to the solver's tolerance), reached in fewer iterations.
 """
 
 from __future__ import annotations
@@ -18,11 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaitrun.gaits import hildebrand as hb
-from gaitrun.gaits.mechanics.connection import body_velocity, diagonal_lines, shape_grid
+from gaitrun.gaits.mechanics.connection import body_velocity, diagonal_lines, shape_grid, torus_interpolate
 from gaitrun.gaits.mechanics.integrate import integrate
 from gaitrun.gaits.mechanics.kinematics import TWO_PI, Body
 
 SCAN_GRID = 48
+COARSE_MIN = 16  # an even scan grid at least this fine is started from the half-size grid's solution
 PATH_STEPS = 240
 # gm keeps to offsets whose net yaw per cycle is at most this (rad/cycle): a gait turning theta per
 # cycle walks a circle of circumference 2 pi / theta cycles; 0.05 rad/cycle is a 126-cycle circle.
@@ -46,11 +49,13 @@ class PathResult:
 
 
 def path_displacement(body: Body, D: float, phi: float, phase_offset: float, steps: int = PATH_STEPS,
-                      amp_body: float | None = None, start: float = 0.0) -> PathResult:
-    """Exact displacement per cycle along phase_b = phase_c + phase_offset (midpoint steps)."""
+                      amp_body: float | None = None, start: float = 0.0, scan: "Scan | None" = None) -> PathResult:
+    """Exact displacement per cycle along phase_b = phase_c + phase_offset (midpoint steps); the
+    solver starts from the body velocities of ``scan`` (same gait), interpolated, when given."""
     h = TWO_PI / steps
     pc = start + (np.arange(steps) + 0.5) * h
-    sol = body_velocity(body, D, phi, pc, hb.body_phase(pc, phase_offset), 1.0, 1.0, amp_body)
+    pb = hb.body_phase(pc, phase_offset)
+    sol = body_velocity(body, D, phi, pc, pb, 1.0, 1.0, amp_body, start=_guess(scan, pc, pb))
     return PathResult(integrate(sol.xi, h), sol.all_converged, float(sol.residual.max()), steps)
 
 
@@ -59,15 +64,23 @@ class Scan:
     phase_offsets: np.ndarray  # (m,)
     displacement: np.ndarray  # (m, 3)
     converged: bool
+    xi: np.ndarray | None = None  # (m, m, 3) body velocity on the grid (shape_grid layout)
 
 
 def scan_phase_offsets(body: Body, D: float, phi: float, m: int = SCAN_GRID,
                        amp_body: float | None = None) -> Scan:
-    """Displacement per cycle of the m lines phase_offset = 2 pi k / m, from one m x m solve."""
-    pc, pb = shape_grid(m)
-    sol = body_velocity(body, D, phi, pc.ravel(), pb.ravel(), 1.0, 1.0, amp_body)
-    xi = diagonal_lines(sol.xi.reshape(m, m, 3))  # (k, i, 3): line k, point i along it
-    return Scan(np.arange(m) * (TWO_PI / m), integrate(xi, TWO_PI / m), sol.all_converged)
+    """Displacement per cycle of the m lines phase_offset = 2 pi k / m, from one m x m solve (started
+    from the (m/2) x (m/2) grid's solution, interpolated, for an even m >= COARSE_MIN)."""
+    pc, pb = (g.ravel() for g in shape_grid(m))
+    start = None
+    if m % 2 == 0 and m >= COARSE_MIN:
+        cc, cb = (g.ravel() for g in shape_grid(m // 2))
+        coarse = body_velocity(body, D, phi, cc, cb, 1.0, 1.0, amp_body).xi.reshape(m // 2, m // 2, 3)
+        start = torus_interpolate(coarse, pc, pb)
+    sol = body_velocity(body, D, phi, pc, pb, 1.0, 1.0, amp_body, start=start)
+    grid = sol.xi.reshape(m, m, 3)
+    xi = diagonal_lines(grid)  # (k, i, 3): line k, point i along it
+    return Scan(np.arange(m) * (TWO_PI / m), integrate(xi, TWO_PI / m), sol.all_converged, grid)
 
 
 @dataclass(frozen=True)
@@ -94,6 +107,11 @@ class Optimum:
                        f"(|yaw| {abs(self.yaw_per_cycle):.3g} rad/cycle; the robot walks a circle)")
 
 
+def _guess(scan: Scan | None, pc, pb):
+    """Starting body velocities for the solver at shapes (pc, pb): the scan's, interpolated (or None)."""
+    return None if scan is None or scan.xi is None else torus_interpolate(scan.xi, pc, pb)
+
+
 def wrap(angle: float) -> float:
     """To (-pi, pi]."""
     a = float(np.mod(angle + np.pi, TWO_PI) - np.pi)
@@ -101,13 +119,14 @@ def wrap(angle: float) -> float:
 
 
 def offsets_displacement(body: Body, D: float, phi: float, offsets: np.ndarray, steps: int = PATH_STEPS,
-                         amp_body: float | None = None) -> tuple[np.ndarray, bool]:
-    """Exact displacement per cycle (k, 3) of several lines phase_offset[k], in one solve."""
+                         amp_body: float | None = None, scan: Scan | None = None) -> tuple[np.ndarray, bool]:
+    """Exact displacement per cycle (k, 3) of several lines phase_offset[k], in one solve (started from
+    the scan's body velocities, interpolated, when given)."""
     h = TWO_PI / steps
     pc = (np.arange(steps) + 0.5) * h
     offsets = np.asarray(offsets, dtype=float)
-    sol = body_velocity(body, D, phi, np.tile(pc, offsets.size), hb.body_phase(pc[None, :], offsets[:, None]).ravel(),
-                        1.0, 1.0, amp_body)
+    pc, pb = np.tile(pc, offsets.size), hb.body_phase(pc[None, :], offsets[:, None]).ravel()
+    sol = body_velocity(body, D, phi, pc, pb, 1.0, 1.0, amp_body, start=_guess(scan, pc, pb))
     return integrate(sol.xi.reshape(offsets.size, steps, 3), h), sol.all_converged
 
 
@@ -122,7 +141,7 @@ def optimal_phase_offset(body: Body, D: float, phi: float, m: int = SCAN_GRID, s
     k = int(np.argmax(_score(body, scan.displacement, yaw_tolerance, straight)))
     h = TWO_PI / m
     offsets = scan.phase_offsets[k] + np.linspace(-h, h, points)
-    disp, converged = offsets_displacement(body, D, phi, offsets, steps)
+    disp, converged = offsets_displacement(body, D, phi, offsets, steps, scan=scan)
     if straight and not (np.abs(disp[:, 2]) <= yaw_tolerance).any():  # the coarse scan was too optimistic
         straight = False
     score = _score(body, disp, yaw_tolerance, straight)
@@ -134,7 +153,7 @@ def optimal_phase_offset(body: Body, D: float, phi: float, m: int = SCAN_GRID, s
         curv = y0 - 2 * y1 + y2
         if curv < 0:
             vertex = float(offsets[j] + 0.5 * (y0 - y2) / curv * (offsets[1] - offsets[0]))
-            cand = path_displacement(body, D, phi, vertex, steps)
+            cand = path_displacement(body, D, phi, vertex, steps, scan=scan)
             evaluations += 1
             if _score(body, cand.displacement[None], yaw_tolerance, straight)[0] > score[j]:
                 best, phi0 = cand, vertex

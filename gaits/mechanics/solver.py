@@ -24,10 +24,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gaitrun.gaits.mechanics.ground import ContactLaw, dissipation, force_components
+from gaitrun.gaits.mechanics import linalg
+from gaitrun.gaits.mechanics.ground import ContactLaw, axial_law, reference_coefficient
 
 EPS_STAGES = (1e-2,)  # continuation before the final eps_rel
+STAGE_TOL = 1e-6  # balance residual the continuation stages stop at
 STEP_CAP = 1.0  # Newton steps at most this many times the RMS shape-change speed
+WARM_ITER = 25  # Newton iterations from a given start before its unconverged rows restart viscous
+COMPACT = 0.5  # the working set of rows is compacted when at most this fraction of it is still iterating
 
 
 @dataclass(frozen=True)
@@ -49,110 +53,141 @@ class Solution:
                 f"{float(self.residual.max(initial=0.0)):.2e}, {self.iterations} iterations")
 
 
-def _solve3(a, b, ridge):
-    return np.linalg.solve(a + ridge[:, None, None] * np.eye(3), b[..., None])[..., 0]
+# Planes of _Problem.data, each (n, K), per contact: its axis t = (t_x, t_y) and n = t turned +90
+# degrees; B = [[1, 0, -r_y], [0, 1, r_x]] maps xi to the contact's velocity, so along t and n
+# v_t = t_x xi_x + t_y xi_y + (r x t) xi_theta + w_t and v_n = -t_y xi_x + t_x xi_y + (r x n) xi_theta + w_n.
+TX, TY, TZ, NZ, WT, WN, KF2, KB2, KN2, REF2, MASK, CT, CN = range(13)  # ... r x t, r x n, w along t, n,
+# k^2, stance, box-term coefficients (granular RFT; zero otherwise): the planes the dissipation reads
+LAW_PLANES = 13
+RX, RY, RXX, RYY, RXY, TXX, TYY, TXY = range(13, 21)  # products for sum_k B^T M B
 
 
 class _Problem:
-    """One batch: contact data by components, (n, K) each; rows can be taken as a subset."""
+    """One batch as planes (F, n, K) of per-contact data: swing contacts dropped, rows padded with
+    inert contacts; rows can be taken as a subset. Sums over contacts are matrix-vector products."""
 
-    def __init__(self, rx, ry, wx, wy, kf, kb, kn, tx, ty, radius, scale, ct=None, cn=None):
-        self.rx, self.ry, self.wx, self.wy = rx, ry, wx, wy
-        self.kf, self.kb, self.kn, self.tx, self.ty = kf, kb, kn, tx, ty
-        self.radius, self.scale = radius, scale
-        self.ct, self.cn = ct, cn  # box terms of the law (granular RFT), or None
+    def __init__(self, data, box, symmetric, radius, scale, speed, contacts):
+        self.data, self.box, self.symmetric = data, box, symmetric  # symmetric: k_forward = k_backward
+        self.radius, self.scale, self.speed, self.contacts = radius, scale, speed, contacts
+        self.ones = np.ones(data.shape[2])
 
     @classmethod
     def build(cls, r, w, law: ContactLaw) -> "_Problem":
         active = (law.k_n > 0) | (law.k_forward > 0) | (law.k_backward > 0)
         kmax = np.maximum(law.k_forward, np.maximum(law.k_backward, law.k_n))
-        if law.c_t is not None:
+        box = law.c_t is not None
+        if box:
             active |= (law.c_t > 0) | (law.c_n > 0)
             kmax = kmax + np.maximum(law.c_t, law.c_n)
         cnt = np.maximum(active.sum(axis=1), 1)
         radius = np.sqrt((np.einsum("nki,nki->nk", r, r) * active).sum(1) / cnt)
         scale = kmax.sum(1)
+        speed = np.sqrt(((w[..., 0] ** 2 + w[..., 1] ** 2) * active).sum(1) / cnt)
         columns = [r[..., 0], r[..., 1], w[..., 0], w[..., 1], law.k_forward, law.k_backward, law.k_n,
-                   law.axis[..., 0], law.axis[..., 1], law.c_t, law.c_n]
+                   law.axis[..., 0], law.axis[..., 1], active] + ([law.c_t, law.c_n] if box else [])
         kept = max(int(active.sum(axis=1).max(initial=0)), 1)
         if kept < active.shape[1]:
             # forces on stance contacts only: a swing contact (every coefficient 0) adds exactly
             # nothing, so each row keeps its active contacts first and the batch the widest row's count
             order = np.argsort(~active, axis=1, kind="stable")[:, :kept]
-            columns = [None if a is None else np.take_along_axis(np.broadcast_to(a, active.shape), order, axis=1)
-                       for a in columns]
-        p = cls(*columns[:9], np.maximum(radius, 1e-9), np.maximum(scale, 1e-300), *columns[9:])
-        p.contacts = active.sum(axis=1)
-        p.speed = np.sqrt(((w[..., 0] ** 2 + w[..., 1] ** 2) * active).sum(1) / cnt)
-        return p
+            columns = [np.take_along_axis(np.broadcast_to(a, active.shape), order, axis=1) for a in columns]
+        rx, ry, wx, wy, kf, kb, kn, tx, ty, on = columns[:10]
+        ct, cn = columns[10:] if box else (np.zeros(on.shape), np.zeros(on.shape))
+        on = on.astype(float)  # padding contacts: no axis, no coefficients, k_ref = 1 (so s > 0)
+        tx, ty, rx, ry = tx * on, ty * on, rx * on, ry * on
+        planes = [tx, ty, rx * ty - ry * tx, rx * tx + ry * ty, wx * tx + wy * ty, wy * tx - wx * ty,
+                  kf * kf * on, kb * kb * on, kn * kn * on,
+                  np.where(on > 0, reference_coefficient(kf, kb, kn) ** 2, 1.0), on, ct * on, cn * on,
+                  rx, ry, rx * rx, ry * ry, rx * ry, tx * tx, ty * ty, tx * ty]
+        data = np.ascontiguousarray(np.stack(planes))
+        return cls(data, box, bool(np.array_equal(law.k_forward, law.k_backward)), np.maximum(radius, 1e-9), np.maximum(scale, 1e-300), speed, active.sum(axis=1))
 
-    def rows(self, idx) -> "_Problem":
-        box = () if self.ct is None else (self.ct[idx], self.cn[idx])
-        return _Problem(*(getattr(self, k)[idx] for k in
-                          ("rx", "ry", "wx", "wy", "kf", "kb", "kn", "tx", "ty", "radius", "scale")), *box)
+    def rows(self, idx, jacobian=True) -> "_Problem":
+        """The sub-problem of rows idx (indices or a mask); without ``jacobian``, for the dissipation only."""
+        return _Problem(self.data[:, idx] if jacobian else self.data[:LAW_PLANES, idx], self.box, self.symmetric, self.radius[idx], self.scale[idx], self.speed[idx],
+                        self.contacts[idx])
 
-    def velocity(self, xi):
-        return (xi[:, 0, None] - xi[:, 2, None] * self.ry + self.wx,
-                xi[:, 1, None] + xi[:, 2, None] * self.rx + self.wy)
+    def total(self, x):
+        """Sum over contacts of (..., n, K) -> (..., n)."""
+        return (x.reshape(-1, x.shape[-1]) @ self.ones).reshape(x.shape[:-1])
+
+    def axial_velocity(self, xi):
+        """(v_t, v_n) of every contact, (n, K) each."""
+        d, x = self.data, xi.T[:, :, None]
+        return (d[TX] * x[0] + d[TY] * x[1] + d[TZ] * x[2] + d[WT],
+                d[TX] * x[1] - d[TY] * x[0] + d[NZ] * x[2] + d[WN])
+
+    def _law(self, xi, eps, **how):
+        d = self.data
+        box = (d[CT], d[CN]) if self.box else ()
+        vt, vn = self.axial_velocity(xi)
+        return axial_law(d[KF2], None if self.symmetric else d[KB2], d[KN2], d[REF2], vt, vn, (eps * eps)[:, None], *box, positive=True, **how)
+
+    def _assemble(self, mxx, mxy, myy, out):
+        """sum_k B_k^T M_k B_k (n, 3, 3) for symmetric per-contact M_k = [[mxx, mxy], [mxy, myy]], using
+        out (>= 6, n, K) as the buffer of its 6 entries before the sum."""
+        d = self.data
+        out[0], out[1], out[3] = mxx, mxy, myy
+        np.subtract(mxy * d[RX], mxx * d[RY], out=out[2])
+        np.subtract(myy * d[RX], mxy * d[RY], out=out[4])
+        np.add(myy * d[RXX], mxx * d[RYY], out=out[5])
+        out[5] -= 2.0 * mxy * d[RXY]
+        return out[:6]
+
+    def evaluate(self, xi, eps, jacobian=True):
+        """Balance G (n, 3) = (sum F_x, sum F_y, sum r x F), its Jacobian dG/dxi = sum_k B^T dF/dv B as
+        entries (n, 6) (``linalg.PAIRS``) (or None) and the total dissipation sum_k P_k (n,), in one pass."""
+        d = self.data
+        ft, fn, pk, *jac = self._law(xi, eps, jacobian=jacobian)
+        buf = np.empty((10 if jacobian else 4,) + pk.shape)
+        np.subtract(ft * d[TX], fn * d[TY], out=buf[0])  # F_x
+        np.add(ft * d[TY], fn * d[TX], out=buf[1])  # F_y
+        np.add(ft * d[TZ], fn * d[NZ], out=buf[2])  # r x F
+        np.multiply(pk, d[MASK], out=buf[3])
+        if jacobian:  # dF/dv = -R diag(d_t, d_n) R^T + e e^T / s, e the elliptic term's force (R = [t n])
+            dt, dn, et, en, inv = jac
+            ex, ey = (buf[0], buf[1]) if not self.box else (et * d[TX] - en * d[TY], et * d[TY] + en * d[TX])
+            iex, iey = inv * ex, inv * ey
+            self._assemble(iex * ex - dt * d[TXX] - dn * d[TYY], iex * ey - (dt - dn) * d[TXY],
+                           iey * ey - dt * d[TYY] - dn * d[TXX], buf[4:])
+        sums = self.total(buf)
+        return sums[:3].T, (sums[4:].T if jacobian else None), sums[3]
 
     def residual(self, xi, eps, jacobian=True):
-        """Balance (n, 3) = (sum Fx, sum Fy, sum r x F) and its Jacobian d/dxi (n, 3, 3)."""
-        vx, vy = self.velocity(xi)
-        out = force_components(self.kf, self.kb, self.kn, self.tx, self.ty, vx, vy, eps[:, None], jacobian,
-                               self.ct, self.cn)
-        fx, fy = out[:2]
-        rx, ry = self.rx, self.ry
-        g = np.stack((fx.sum(1), fy.sum(1), (rx * fy - ry * fx).sum(1)), axis=-1)
-        if not jacobian:
-            return g, None
-        a, b, c, d = out[2:]
-        e1 = b * rx - a * ry  # dF/dxi = [[a, b, e1], [c, d, e2]]
-        e2 = d * rx - c * ry
-        jac = np.empty((xi.shape[0], 3, 3))
-        for row, (p, q, z) in enumerate(((a, b, e1), (c, d, e2))):
-            jac[:, row, 0], jac[:, row, 1], jac[:, row, 2] = p.sum(1), q.sum(1), z.sum(1)
-        jac[:, 2, 0] = (rx * c - ry * a).sum(1)
-        jac[:, 2, 1] = (rx * d - ry * b).sum(1)
-        jac[:, 2, 2] = (rx * e2 - ry * e1).sum(1)
-        return g, jac
+        """Balance (n, 3) and its Jacobian d/dxi (n, 3, 3) (or None)."""
+        g, jac, _ = self.evaluate(xi, eps, jacobian)
+        return g, (None if jac is None else linalg.matrices(jac))
+
+    def objective(self, xi, eps):
+        """Total regularised dissipation sum_k P_k: the balance is its stationary point."""
+        return self.total(self._law(xi, eps, forces=False)[2] * self.data[MASK])
 
     def merit(self, g):
         """Relative size of the balance residual (torque measured over the RMS radius)."""
         return np.sqrt(g[:, 0] ** 2 + g[:, 1] ** 2 + (g[:, 2] / self.radius) ** 2) / self.scale
 
-    def weighted(self, mxx, mxy, myy):
-        """Solve sum_k B_k^T M_k (B_k xi + w_k) = 0 for symmetric per-contact weights M_k."""
-        rx, ry, wx, wy = self.rx, self.ry, self.wx, self.wy
-        # M B = [[mxx, mxy, e1], [mxy, myy, e2]]
-        e1 = mxy * rx - mxx * ry
-        e2 = myy * rx - mxy * ry
-        a = np.empty((rx.shape[0], 3, 3))
-        a[:, 0, 0], a[:, 0, 1], a[:, 0, 2] = mxx.sum(1), mxy.sum(1), e1.sum(1)
-        a[:, 1, 1], a[:, 1, 2] = myy.sum(1), e2.sum(1)
-        a[:, 2, 2] = (rx * e2 - ry * e1).sum(1)
-        a[:, 1, 0], a[:, 2, 0], a[:, 2, 1] = a[:, 0, 1], a[:, 0, 2], a[:, 1, 2]
-        rhs = -np.stack(((mxx * wx + mxy * wy).sum(1), (mxy * wx + myy * wy).sum(1),
-                         (e1 * wx + e2 * wy).sum(1)), axis=-1)
-        ridge = 1e-10 * np.abs(np.trace(a, axis1=1, axis2=2)) + 1e-300
-        return _solve3(a, rhs, ridge)
-
-    def objective(self, xi, eps):
-        """Total regularised dissipation sum_k P_k: the balance is its stationary point."""
-        vx, vy = self.velocity(xi)
-        return dissipation(self.kf, self.kb, self.kn, self.tx, self.ty, vx, vy, eps[:, None],
-                           self.ct, self.cn).sum(1)
-
-    def weights(self, kt, kn):
-        """Per-contact matrices k_t t t^T + k_n n n^T by components."""
-        tx, ty = self.tx, self.ty
-        return kt * tx * tx + kn * ty * ty, (kt - kn) * tx * ty, kt * ty * ty + kn * tx * tx
+    def weighted(self, wt, wn):
+        """Solve sum_k B_k^T M_k (B_k xi + w_k) = 0 for per-contact weights M_k = w_t t t^T + w_n n n^T."""
+        d = self.data
+        buf = np.empty((9,) + wt.shape)
+        a = self.total(self._assemble(wt * d[TXX] + wn * d[TYY], (wt - wn) * d[TXY],
+                                      wt * d[TYY] + wn * d[TXX], buf)).T
+        ut, un = wt * d[WT], wn * d[WN]  # -B^T M w = -(u_t B^T t + u_n B^T n)
+        np.subtract(ut * d[TX], un * d[TY], out=buf[6])
+        np.add(ut * d[TY], un * d[TX], out=buf[7])
+        np.add(ut * d[TZ], un * d[NZ], out=buf[8])
+        rhs = -self.total(buf[6:]).T
+        ridge = 1e-10 * np.abs(linalg.trace(a)) + 1e-300
+        return linalg.solve(a, rhs, ridge)
 
     def viscous(self):
-        kt = 0.5 * (self.kf + self.kb)
-        kt2, kn2 = kt * kt, self.kn * self.kn
-        if self.ct is not None:
-            kt2, kn2 = kt2 + self.ct * self.ct, kn2 + self.cn * self.cn
-        return self.weighted(*self.weights(kt2, kn2))
+        """The balance of linear drag with coefficients k^2 (the starting point)."""
+        d = self.data
+        kt = 0.5 * (np.sqrt(d[KF2]) + np.sqrt(d[KB2]))
+        kt2, kn2 = kt * kt, d[KN2]
+        if self.box:
+            kt2, kn2 = kt2 + d[CT] ** 2, kn2 + d[CN] ** 2
+        return self.weighted(kt2, kn2)
 
 
 def _newton(p: _Problem, xi, eps, tol, max_iter):
@@ -161,50 +196,59 @@ def _newton(p: _Problem, xi, eps, tol, max_iter):
     -J is the (positive definite) Hessian of the dissipation, so the Newton step descends it;
     steps are capped at the shape-change speed and halved until the dissipation decreases
     (Armijo). Rows that cannot decrease it are left as they are (and reported unconverged).
+    Finished rows are frozen; the working set is compacted when half of it has finished.
     """
-    g, jac = p.residual(xi, eps)
+    g, jac, obj = p.evaluate(xi, eps)
     res = p.merit(g)
-    obj = p.objective(xi, eps)
     stuck = np.zeros(res.shape, dtype=bool)
+    work, sub = np.arange(res.size), p  # rows being iterated and their sub-problem
     it = 0
     for it in range(1, max_iter + 1):
-        idx = np.flatnonzero((res > tol) & ~stuck)
-        if idx.size == 0:
+        todo = (res[work] > tol) & ~stuck[work]
+        n_todo = int(todo.sum())
+        if n_todo == 0:
             it -= 1
             break
-        sub, e = p.rows(idx), eps[idx]
-        neg = -jac[idx]
-        step = _solve3(neg, g[idx], 1e-12 * np.abs(np.trace(neg, axis1=1, axis2=2)) + 1e-300)
+        if n_todo <= COMPACT * work.size:
+            sub, work, todo = sub.rows(todo), work[todo], np.ones(n_todo, dtype=bool)
+        e, x0, g0, o0, r0 = eps[work], xi[work], g[work], obj[work], res[work]
+        neg = -jac[work]
+        step = linalg.solve(neg, g0, 1e-12 * np.abs(linalg.trace(neg)) + 1e-300)
         size = np.maximum(np.hypot(step[:, 0], step[:, 1]), np.abs(step[:, 2]) * sub.radius)
-        cap = STEP_CAP * np.maximum(p.speed[idx], 1e-300)
+        cap = STEP_CAP * np.maximum(sub.speed, 1e-300)
         step *= np.minimum(1.0, cap / np.maximum(size, 1e-300))[:, None]
-        slope = -np.einsum("ni,ni->n", g[idx], step)  # directional derivative of the dissipation (< 0)
-        t = np.ones(idx.size)
-        trial = xi[idx] + step
-        o_new = sub.objective(trial, e)
-        g_new, jac_new = sub.residual(trial, e)
+        slope = -np.einsum("ni,ni->n", g0, step)  # directional derivative of the dissipation (< 0)
+        trial = x0 + step
+        g_new, jac_new, o_new = sub.evaluate(trial, e)
         res_new = sub.merit(g_new)
         # A full step is taken if it satisfies Armijo or clearly shrinks the balance residual
         # (near the minimum the dissipation stops resolving changes: rounding).
-        ok_full = (o_new <= obj[idx] + 1e-4 * slope) | (res_new < 0.5 * res[idx])
-        back = np.flatnonzero(~ok_full)
-        for _ in range(30):  # backtracking (Armijo) on the dissipation
-            if back.size == 0:
-                break
-            t[back] *= 0.5
-            trial[back] = xi[idx[back]] + t[back, None] * step[back]
-            o_new[back] = sub.rows(back).objective(trial[back], e[back])
-            back = back[o_new[back] > obj[idx[back]] + 1e-4 * t[back] * slope[back]]
-        redo = np.flatnonzero(~ok_full)
+        redo = np.flatnonzero(todo & (o_new > o0 + 1e-4 * slope) & ~(res_new < 0.5 * r0))
         if redo.size:
-            g_r, j_r = sub.rows(redo).residual(trial[redo], e[redo])
-            g_new[redo], jac_new[redo], res_new[redo] = g_r, j_r, sub.rows(redo).merit(g_r)
-        keep = (o_new <= obj[idx]) | (res_new < res[idx])
-        stuck[idx[~keep]] = True
-        ok = idx[keep]
+            part = sub.rows(redo)
+            tr = x0[redo] + _backtrack(part, x0[redo], step[redo], o0[redo], slope[redo], e[redo])[:, None] * step[redo]
+            g_r, j_r, o_r = part.evaluate(tr, e[redo])
+            trial[redo], o_new[redo], g_new[redo], jac_new[redo], res_new[redo] = tr, o_r, g_r, j_r, part.merit(g_r)
+        keep = todo & ((o_new <= o0) | (res_new < r0))
+        stuck[work[todo & ~keep]] = True
+        ok = work[keep]
         xi[ok], obj[ok] = trial[keep], o_new[keep]
         g[ok], jac[ok], res[ok] = g_new[keep], jac_new[keep], res_new[keep]
     return xi, res, it
+
+
+def _backtrack(p: _Problem, x, step, o0, slope, eps, halvings=30):
+    """Step fractions t = 1/2, 1/4, ... until the dissipation satisfies Armijo: P(x + t step) <=
+    P(x) + 1e-4 t slope, P(x) = o0, slope = dP/dt at t = 0 (at most ``halvings``; then the last)."""
+    t, back, cur = np.ones(x.shape[0]), np.arange(x.shape[0]), p.rows(slice(None), jacobian=False)
+    for _ in range(halvings):
+        t[back] *= 0.5
+        o = cur.objective(x[back] + t[back, None] * step[back], eps[back])
+        bad = o > o0[back] + 1e-4 * t[back] * slope[back]
+        if not bad.any():
+            break
+        back, cur = back[bad], cur.rows(bad)
+    return t
 
 
 def _reweighted(p: _Problem, xi, eps, tol, max_iter):
@@ -214,7 +258,7 @@ def _reweighted(p: _Problem, xi, eps, tol, max_iter):
     never increases; with forward != backward friction C_k follows the current sign, and only
     improvements are accepted.
     """
-    res = p.merit(p.residual(xi, eps, jacobian=False)[0])
+    res = p.merit(p.evaluate(xi, eps, jacobian=False)[0])
     it = 0
     for it in range(1, max_iter + 1):
         idx = np.flatnonzero(res > tol)
@@ -222,19 +266,16 @@ def _reweighted(p: _Problem, xi, eps, tol, max_iter):
             it -= 1
             break
         sub, e = p.rows(idx), eps[idx]
-        vx, vy = sub.velocity(xi[idx])
-        pk = dissipation(sub.kf, sub.kb, sub.kn, sub.tx, sub.ty, vx, vy, e[:, None])  # elliptic term
-        inv = np.where(pk > 0, 1.0 / np.where(pk > 0, pk, 1.0), 0.0)
-        vt = vx * sub.tx + vy * sub.ty
-        kt = np.where(vt > 0, sub.kf, sub.kb)
-        wt, wn = kt * kt * inv, sub.kn * sub.kn * inv
-        if sub.ct is not None:  # box term c sqrt(u^2 + eps^2) <= c (u^2 + eps^2 + q^2) / (2 q)
-            vn = vy * sub.tx - vx * sub.ty
-            e2 = e[:, None] ** 2
-            wt = wt + sub.ct / np.sqrt(vt * vt + e2)
-            wn = wn + sub.cn / np.sqrt(vn * vn + e2)
-        trial = sub.weighted(*sub.weights(wt, wn))
-        r_new = sub.merit(sub.residual(trial, e, jacobian=False)[0])
+        d, e2 = sub.data, (e * e)[:, None]
+        vt, vn = sub.axial_velocity(xi[idx])
+        pk = axial_law(d[KF2], d[KB2], d[KN2], d[REF2], vt, vn, e2, forces=False, positive=True)[2]  # elliptic term
+        inv = d[MASK] / pk
+        wt, wn = np.where(vt > 0, d[KF2], d[KB2]) * inv, d[KN2] * inv
+        if sub.box:  # box term c sqrt(u^2 + eps^2) <= c (u^2 + eps^2 + q^2) / (2 q)
+            wt = wt + d[CT] / np.sqrt(vt * vt + e2)
+            wn = wn + d[CN] / np.sqrt(vn * vn + e2)
+        trial = sub.weighted(wt, wn)
+        r_new = sub.merit(sub.evaluate(trial, e, jacobian=False)[0])
         if not p.symmetric:
             better = sub.objective(trial, e) <= sub.objective(xi[idx], e)
             idx, trial, r_new = idx[better], trial[better], r_new[better]
@@ -244,22 +285,13 @@ def _reweighted(p: _Problem, xi, eps, tol, max_iter):
     return xi, res, it
 
 
-def solve(r: np.ndarray, w: np.ndarray, law: ContactLaw, *, eps_rel: float = 1e-3, tol: float = 1e-9,
-          method: str | None = None, irls_iter: int = 15, newton_iter: int = 60) -> Solution:
-    """Balance every shape of a batch: r, w (n, K, 2) contact positions and shape velocities.
-
-    ``method``: 'irls' or 'newton'; default IRLS for isotropic laws, Newton otherwise.
-    """
-    method = method or ("irls" if law.isotropic else "newton")
-    if method == "irls" and not law.isotropic:
-        raise ValueError("IRLS needs an isotropic law (k_forward = k_backward = k_n)")
-    p = _Problem.build(r, w, law)
-    p.symmetric = bool(np.array_equal(law.k_forward, law.k_backward))
-    xi = p.viscous()
+def _balance(p: _Problem, xi, stages, eps_rel, tol, method, irls_iter, newton_iter, fallback=True):
+    """Iterate xi through the continuation stages (eps relative to each row's speed), then eps_rel;
+    Newton's stalled rows get reweighted iterations and Newton again (unless not ``fallback``)."""
     it = 0
-    for stage in [s for s in EPS_STAGES if s > eps_rel] + [eps_rel]:
+    for stage in [s for s in stages if s > eps_rel] + [eps_rel]:
         last = stage == eps_rel
-        stol = tol if last else max(tol, 1e-6)
+        stol = tol if last else max(tol, STAGE_TOL)
         eps = stage * np.where(p.speed > 0, p.speed, 1.0)  # no shape motion: xi = 0 from the start
         if method == "irls":
             # IRLS does the work; its linear convergence stalls where contacts stick, so
@@ -270,10 +302,44 @@ def solve(r: np.ndarray, w: np.ndarray, law: ContactLaw, *, eps_rel: float = 1e-
                 it += n_it
         else:
             xi, res, it = _newton(p, xi, eps, stol, newton_iter)
-            if (res > stol).any():  # stalled rows: reweighted iterations, then Newton again
+            if fallback and (res > stol).any():  # stalled rows: reweighted iterations, then Newton again
                 xi, res, n_it = _reweighted(p, xi, eps, stol, irls_iter)
                 xi, res, m_it = _newton(p, xi, eps, stol, newton_iter)
                 it += n_it + m_it
+    return xi, res, it
+
+
+def solve(r: np.ndarray, w: np.ndarray, law: ContactLaw, *, eps_rel: float = 1e-3, tol: float = 1e-9,
+          method: str | None = None, irls_iter: int = 15, newton_iter: int = 60,
+          start: np.ndarray | None = None) -> Solution:
+    """Balance every shape of a batch: r, w (n, K, 2) contact positions and shape velocities.
+
+    ``method``: 'irls' or 'newton'; default IRLS for isotropic laws, Newton otherwise. By default
+    each shape starts from the viscous solution and goes through the continuation stages;
+    ``start`` (n, 3), a guess near the solution (e.g. interpolated from neighbouring shapes), is
+    iterated at the final eps directly (at most WARM_ITER Newton iterations), and the rows it leaves
+    unconverged are solved again from the viscous start. Shapes with one contact always start viscous: one contact leaves the rotation
+    about it free (any such xi balances), and the viscous start picks the minimum-norm one.
+    """
+    method = method or ("irls" if law.isotropic else "newton")
+    if method == "irls" and not law.isotropic:
+        raise ValueError("IRLS needs an isotropic law (k_forward = k_backward = k_n)")
+    p = _Problem.build(r, w, law)
+    options = (eps_rel, tol, method, irls_iter, newton_iter)
+    if start is None:
+        xi, res, it = _balance(p, p.viscous(), EPS_STAGES, *options)
+    else:
+        xi = np.array(start, dtype=float)
+        alone = np.flatnonzero(p.contacts < 2)
+        if alone.size:
+            xi[alone] = p.rows(alone).viscous()
+        xi, res, it = _balance(p, xi, (), *options[:-1], min(newton_iter, WARM_ITER), fallback=False)
+        again = np.flatnonzero(res > tol)
+        if again.size:
+            sub = p.rows(again)
+            x2, r2, it2 = _balance(sub, sub.viscous(), EPS_STAGES, *options)
+            better = r2 < res[again]
+            xi[again[better]], res[again[better]], it = x2[better], r2[better], max(it, it2)
     none = p.contacts == 0
     xi[none] = 0.0
     res = np.where(none, 0.0, res)
