@@ -281,3 +281,16 @@ def test_cli_run_and_analyze(tmp_path, capsys, monkeypatch):
     assert main(["campaign", "analyze", str(folder), "--takes", str(takes), "--clock-offset", "-0.0"]) == 0
     out = capsys.readouterr().out
     assert "1 of 1 runs matched to 1 takes" in out and (folder / "analysis" / "results.csv").exists()
+    # -o/--output and --json: the same results, as one JSON object; progress per stage
+    assert main(["campaign", "analyze", str(folder), "--takes", str(takes), "-o", str(tmp_path / "b"), "--json"]) == 0
+    said = json.loads(capsys.readouterr().out)
+    assert said["results"] == str(tmp_path / "b" / "results.csv") and said["lines"][0].startswith("1 of 1 runs")
+    with open(said["results"], newline="") as f:
+        written = list(csv.DictReader(f))
+    assert [r["kind"] for r in said["rows"]] == [r["kind"] for r in written]
+    assert float(written[0]["bl_mean"]) == pytest.approx(said["rows"][0]["bl_mean"], abs=1e-6)
+    calls = []
+    analyze_campaign(folder, takes, tmp_path / "c", AnalysisOptions(), progress=lambda *a: calls.append(a))
+    last = {stage: (done, total) for stage, done, total in calls}
+    # one take, one trial; the model curve at the 10 grid phis and the trial's phi 0.5
+    assert last == {"reading takes": (1, 1), "trials": (1, 1), "model curves": (11, 11)}

@@ -63,3 +63,24 @@ def test_predict_words_stability_unambiguously(capsys):
     assert "statically stable " in tripod and "% of the cycle; never unstable" in tripod
     pace = " ".join(out_of(capsys, ["predict", "quadruped", "--D", "0.5", "--phi", "0"]).split())
     assert "unstable at some instant (all legs of one side are in swing): its stability score is 0" in pace
+
+
+@pytest.mark.parametrize("argv, dest", [
+    (["run", "hexapod"], "log_dir"),
+    (["table", "hexapod"], "output"),
+    (["map", "hexapod"], "out"),
+    (["heightmap", "hexapod"], "out"),
+    (["analyze", "hexapod", TAKE], "plot"),
+    (["plot", "runs/x"], "output"),
+    (["replay", "runs/x"], "log_dir"),
+    (["calibrate", "hexapod"], "calibration"),
+    (["campaign", "run", "plan.yaml"], "dir"),
+    (["campaign", "analyze", "campaigns/x", "--takes", "takes"], "out"),
+])
+def test_every_command_that_writes_takes_o_and_output(argv, dest):
+    from gaitrun.cli import build_parser
+
+    parser, _ = build_parser(argv[0])
+    for flag in ("-o", "--output"):
+        args = parser.parse_args([*argv, flag, "somewhere/out"])
+        assert str(getattr(args, dest)) == "somewhere/out", (argv, flag)

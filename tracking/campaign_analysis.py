@@ -15,6 +15,7 @@ import json
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -82,16 +83,25 @@ def _runs(folder: Path, rows: list[dict]) -> tuple[list[RunInfo], dict[int, dict
     return runs, metas, notes
 
 
-def _read_takes(takes_dir: Path) -> tuple[list, list[str]]:
+Progress = Callable[[str, int, int], None]  # (stage, done, total), for a progress bar
+
+
+def _no_progress(stage: str, done: int, total: int) -> None:
+    return None
+
+
+def _read_takes(takes_dir: Path, progress: Progress = _no_progress) -> tuple[list, list[str]]:
     if not takes_dir.is_dir():
         raise TakeError(f"{takes_dir}: expected a folder of Motive CSV exports (--takes), got "
                         f"{'a file' if takes_dir.exists() else 'nothing'}")
     takes, notes = [], []
-    for path in sorted(takes_dir.glob("*.csv")):
+    paths = sorted(takes_dir.glob("*.csv"))
+    for k, path in enumerate(paths, 1):
         try:
             takes.append(read_take(path))
         except TakeError as err:
             notes.append(f"take {path.name} not used: {err}")
+        progress("reading takes", k, len(paths))
     if not takes:
         raise TakeError(f"{takes_dir}: expected Motive CSV exports (*.csv), got none readable")
     return takes, notes
@@ -200,14 +210,21 @@ def _gait_rows(trials: list[dict]) -> list[dict]:
     return out
 
 
-def _curves(robot, gait_rows: list[dict], model) -> dict[tuple[float, str], tuple[np.ndarray, np.ndarray]]:
+def _curves(robot, gait_rows: list[dict], model,
+            progress: Progress = _no_progress) -> dict[tuple[float, str], tuple[np.ndarray, np.ndarray]]:
     """Model BL/cycle against phi for every (D, body mode) of the campaign (not explicit offsets)."""
-    curves = {}
-    for D, body in dict.fromkeys((float(r["D"]), str(r["body"])) for r in gait_rows if r["body"]):
-        phis = np.unique(np.concatenate([CURVE_PHIS, [float(r["phi"]) for r in gait_rows
-                                                      if float(r["D"]) == D and r["body"] == body]]))
-        bl = np.array([model(D, float(p), body, None)[0] for p in phis], dtype=float)
-        curves[(D, body)] = (phis, bl)
+    keys = dict.fromkeys((float(r["D"]), str(r["body"])) for r in gait_rows if r["body"])
+    grids = {(D, body): np.unique(np.concatenate([CURVE_PHIS, [float(r["phi"]) for r in gait_rows
+                                                               if float(r["D"]) == D and r["body"] == body]]))
+             for D, body in keys}
+    total, done, curves = sum(len(p) for p in grids.values()), 0, {}
+    for (D, body), phis in grids.items():
+        bl = []
+        for p in phis:
+            bl.append(model(D, float(p), body, None)[0])
+            done += 1
+            progress("model curves", done, total)
+        curves[(D, body)] = (phis, np.array(bl, dtype=float))
     return curves
 
 
@@ -217,8 +234,10 @@ def _fmt(x) -> str:
     return f"{x:.6g}" if isinstance(x, float) else str(x)
 
 
-def analyze_campaign(folder: Path, takes_dir: Path, out: Path, options: AnalysisOptions) -> CampaignReport:
-    """Match, analyse and write results.csv, fig6.png and report.md into ``out``."""
+def analyze_campaign(folder: Path, takes_dir: Path, out: Path, options: AnalysisOptions,
+                     progress: Progress = _no_progress) -> CampaignReport:
+    """Match, analyse and write results.csv, fig6.png and report.md into ``out``; ``progress``
+    is told each stage's (done, total): reading takes, trials, model curves."""
     rows = read_index(folder)
     runs, metas, notes = _runs(folder, rows)
     if not runs:
@@ -226,11 +245,14 @@ def analyze_campaign(folder: Path, takes_dir: Path, out: Path, options: Analysis
     first = metas[runs[0].trial]
     robot_file = Path(first.get("robot_file") or "")
     robot = load_robot(str(robot_file) if robot_file.is_file() else first["robot"])
-    takes, take_notes = _read_takes(takes_dir)
+    takes, take_notes = _read_takes(takes_dir, progress)
     notes += take_notes
     matches, unmatched = match_runs(runs, takes, options.clock_offset_s, options.tolerance_s)
     model = _Predictions(robot)
-    trial_rows = [_trial_row(m, metas[m.run.trial], robot, options, model) for m in matches]
+    trial_rows = []
+    for k, m in enumerate(matches, 1):
+        trial_rows.append(_trial_row(m, metas[m.run.trial], robot, options, model))
+        progress("trials", k, len(matches))
     gait_rows = _gait_rows(trial_rows)
     notes += [f"trial {m.run.trial} ({m.run.gait}): unmatched: {m.method}" for m in matches if m.take is None]
     notes += [f"take {t.path.name} matched no run" for t in unmatched]
@@ -244,7 +266,7 @@ def analyze_campaign(folder: Path, takes_dir: Path, out: Path, options: Analysis
             w.writerow({k: _fmt(r.get(k)) for k in RESULT_COLUMNS})
     from gaitrun.tracking.plots import plot_campaign
 
-    curves = _curves(robot, gait_rows, model)
+    curves = _curves(robot, gait_rows, model, progress)
     figure = plot_campaign(gait_rows, curves, out / "fig6.png", title=f"{robot.name}: {folder.name}")
     lines = [f"{sum(m.take is not None for m in matches)} of {len(runs)} runs matched to {len(takes)} takes "
              f"(aligned by {', '.join(methods) or 'nothing'})", *[f"note: {n}" for n in notes]]

@@ -36,7 +36,7 @@ SAMPLES = 5  # reads of the pose (median)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("robot", metavar="ROBOT", help="shipped robot name (quadruped, hexapod, ...) or a YAML path")
-    parser.add_argument("--calibration", type=Path, default=None, metavar="PATH",
+    parser.add_argument("-o", "--output", "--calibration", dest="calibration", type=Path, default=None, metavar="PATH",
                         help="calibration file to write (default: the robot file's `calibration:`, else "
                              "~/.config/gaitrun/calibration/<robot>.yaml)")
     parser.add_argument("--no-directions", action="store_true", help="skip the direction check")

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
+import math
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -31,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     run = sub.add_parser("run", help="run every trial of a campaign file, pausing between trials",
                          description="run every trial of a campaign file, pausing between trials")
     run.add_argument("file", metavar="FILE.yaml", help="campaign file: robot, defaults, gaits and/or grid")
-    run.add_argument("--dir", type=Path, default=None, metavar="DIR",
+    run.add_argument("-o", "--output", "--dir", dest="dir", type=Path, default=None, metavar="DIR",
                      help="campaign folder (default campaigns/<file name>); an existing one is resumed")
     where = run.add_mutually_exclusive_group()
     where.add_argument("--port", default=None, help="serial port of the adapter (default: the one found)")
@@ -65,7 +67,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="rigid body's forward axis turned this far counter-clockwise from the robot's")
     an.add_argument("--max-gap", type=float, default=None, metavar="S",
                     help="longest tracking gap to interpolate, s (default 0.1 of a cycle)")
-    an.add_argument("--out", type=Path, default=None, metavar="DIR", help="where results go (default DIR/analysis)")
+    an.add_argument("-o", "--output", "--out", dest="out", type=Path, default=None, metavar="DIR",
+                    help="where results go (default DIR/analysis)")
+    an.add_argument("--json", action="store_true", help="print one JSON object (files written, notes, result rows)")
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -78,12 +82,33 @@ def run(args: argparse.Namespace, console: Console) -> int:
                               up=args.up_axis, world_up=args.world_up, heading_offset_deg=args.heading_offset,
                               max_gap_s=args.max_gap)
     out = args.out or Path(args.dir) / "analysis"
-    report = analyze_campaign(Path(args.dir), Path(args.takes), out, options)
+    from gaitrun.progress import progress_bars
+
+    with progress_bars("", quiet=args.json) as bar:
+        report = analyze_campaign(Path(args.dir), Path(args.takes), out, options, progress=bar)
+    if args.json:
+        rows = [{k: _json_value(v) for k, v in r.items()} for r in report.rows]
+        print(json.dumps({"results": str(report.results_csv), "figure": str(report.figure),
+                          "report": str(report.markdown), "lines": report.lines, "rows": rows}))
+        return 0
     for line in report.lines:
         console.print(line, highlight=False, soft_wrap=True, markup=False)
     console.print(f"results: {report.results_csv}\nfigure: {report.figure}\nreport: {report.markdown}", markup=False,
                   highlight=False, soft_wrap=True)
     return 0
+
+
+def _json_value(value):
+    """A result cell as JSON: numpy scalars as numbers, NaN as null, lists kept, anything else as text."""
+    if hasattr(value, "item"):
+        value = value.item()
+    if value is None or isinstance(value, (bool, int, str)):
+        return value
+    if isinstance(value, float):
+        return None if math.isnan(value) else value
+    if isinstance(value, (list, tuple)):
+        return [_json_value(v) for v in value]
+    return str(value)
 
 
 # ---------------------------------------------------------------- campaign run

@@ -22,7 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     bench.add_calibration_argument(parser)
     parser.add_argument("--readback", type=float, default=0.0, metavar="HZ",
                         help="read present positions at this rate into present.csv (default off)")
-    parser.add_argument("--log-dir", type=Path, default=Path("runs"), help="where the replay's run folder goes")
+    parser.add_argument("-o", "--output", "--log-dir", dest="log_dir", type=Path, default=Path("runs"), metavar="DIR",
+                        help="where the replay's run folder goes (default runs/)")
     parser.add_argument("--max-speed", type=float, default=60.0, metavar="DEG_S", help="peak speed of the ramps")
     parser.add_argument("--yes", action="store_true", help="do not ask before enabling torque on real hardware")
     parser.add_argument("--quiet", action="store_true", help="no live display")

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
-from typing import Callable, Iterator
 
 from rich.console import Console
 from rich.markup import escape
@@ -17,6 +15,7 @@ from gaitrun.driver.models import MODELS_BY_NUMBER
 from gaitrun.driver.ports import list_ports
 from gaitrun.driver.protocol import Protocol
 from gaitrun.messages import say
+from gaitrun.progress import progress_bars
 
 MAX_ID = 252
 
@@ -80,9 +79,10 @@ def run(args: argparse.Namespace, console: Console) -> int:
     baud = args.baud or (robot.bus.baud_rate if robot else None)
     bus = Bus(default_port(args.port), [], baud, latency_ms=args.latency_ms)
     rows = []
-    with bus, _progress(quiet=args.json) as progress:
+    with bus, progress_bars("IDs", quiet=args.json) as bar:
         try:
-            found = bus.scan(ids, protocols, latency_ms=args.latency_ms or SCAN_LATENCY_MS, progress=progress)
+            found = bus.scan(ids, protocols, latency_ms=args.latency_ms or SCAN_LATENCY_MS,
+                             progress=lambda protocol, done, total: bar(f"scanning Protocol {protocol:.1f}", done, total))
             known = {}
             for f in found:  # health of the servos whose model the table knows (one per ID)
                 if f.model_number in MODELS_BY_NUMBER:
@@ -107,25 +107,6 @@ def run(args: argparse.Namespace, console: Console) -> int:
         if not args.json:
             say(console, f"ok: every servo of {robot.name} answers with its model")
     return 0
-
-
-@contextlib.contextmanager
-def _progress(quiet: bool) -> Iterator[Callable[[Protocol, int, int], None]]:
-    """A transient progress bar on stderr while the IDs are pinged (a terminal only, not with --json)."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    err = Console(stderr=True)
-    with Progress(TextColumn("scanning Protocol {task.fields[protocol]}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("IDs"), TimeElapsedColumn(), console=err, transient=True,
-                  disable=quiet or not err.is_terminal) as bar:
-        tasks: dict[Protocol, int] = {}
-
-        def update(protocol: Protocol, done: int, total: int) -> None:
-            if protocol not in tasks:
-                tasks[protocol] = bar.add_task("scan", total=total, protocol=f"{float(protocol):.1f}")
-            bar.update(tasks[protocol], completed=done)
-
-        yield update
 
 
 def _spec(joint):
