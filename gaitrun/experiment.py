@@ -306,24 +306,21 @@ class Experiment:
         self.poller.start()
 
         with bus.retrying(0):  # while streaming a failed read is counted, not retried
-            # ramp in: from the present pose to the gait's first pose
+            # ramp in: from the present pose to the gait's first pose; it fixes the gait's start
+            # (one period after its last tick), the origin of every row's t in every stage
             t_in = ramp_duration(start, first, opt.max_speed_dps, opt.ramp_in_min_s)
-            self.t_gait0 = self.poller.t0 = self.clock() + t_in  # provisional, for readback times during the ramp
-            self._ramp("ramp_in", start, first, t_in, t_offset=-t_in, phase_c=0.0)
+            self._ramp("ramp_in", start, first, t_in, phase_c=0.0, starts_gait=True)
             # the gait: phase from the time each tick is actually sent
             self._stage("gait")
             duration = opt.cycles / gait.freq_hz
-            t0 = self.clock()
-            self.t_gait0 = self.poller.t0 = t0
-            log.set_t0(time.time() - (self.clock() - t0))  # the absolute time base of t (written at close)
+            log.set_t0(time.time() - (self.clock() - self.t_gait0))  # the absolute time base of t (written at close)
             self._ticks_before_gait = self.scheduler.stats.count
-            self.scheduler.run(duration, self._gait_tick, start=t0, idle=self.poller,
+            self.scheduler.run(duration, self._gait_tick, start=self.t_gait0, idle=self.poller,
                                should_stop=lambda: self.interrupts > 0)
             # ramp out to neutral, from where the servos are
             here = self._present_or_commanded(bus)
             t_out = ramp_duration(here, neutral_pose(self.robot), opt.max_speed_dps, 1.0)
-            self._ramp("ramp_out", here, neutral_pose(self.robot), t_out, t_offset=duration,
-                       phase_c=self._last_phase)
+            self._ramp("ramp_out", here, neutral_pose(self.robot), t_out, phase_c=self._last_phase)
 
     def _present_or_commanded(self, bus: Bus) -> np.ndarray:
         """Present positions read now; the last commanded angle where a read failed."""
@@ -345,11 +342,10 @@ class Experiment:
         self.log.event("interrupted", "ramping to neutral, then torque off")
         if self.writer is None:
             return  # interrupted before torque on: nothing to ramp
-        t_offset = (self.clock() - self.t_gait0) if self.t_gait0 is not None else 0.0
         with bus.retrying(0):
             here = self._present_or_commanded(bus)
-        self._ramp("ramp_out", here, neutral_pose(self.robot), self.opt.ramp_out_s, t_offset=t_offset,
-                   phase_c=self._last_phase, interruptible=False)
+        self._ramp("ramp_out", here, neutral_pose(self.robot), self.opt.ramp_out_s, phase_c=self._last_phase,
+                   interruptible=False)
 
     # -- ticks ---------------------------------------------------------------------------
     def _send(self, t: float, stage: str, phase_c: float, angles: np.ndarray, contacts) -> None:
@@ -387,16 +383,24 @@ class Experiment:
             st.lateness_p99_ms, st.tick_cpu_p99_us = recent["lateness_ms_p99"], recent["tick_cpu_us_p99"]
             st.rate_hz = (stats.count - self._ticks_before_gait) / (t + 1.0 / self.opt.rate_hz)
 
-    def _ramp(self, stage: str, start: np.ndarray, end: np.ndarray, duration: float, *, t_offset: float,
-              phase_c: float, interruptible: bool = True) -> None:
+    def _ramp(self, stage: str, start: np.ndarray, end: np.ndarray, duration: float, *, phase_c: float,
+              interruptible: bool = True, starts_gait: bool = False) -> None:
+        """A raised-cosine move in whole ticks. Rows' t are from the gait's start (``t_gait0``), one
+        time base for every stage, so t never goes back between stages; ``starts_gait``: the ramp in,
+        which sets that start one period after its own last tick."""
         self._stage(stage)
-        duration = math.ceil(duration * self.opt.rate_hz - 1e-9) / self.opt.rate_hz  # the last tick lands on `end`
+        period = 1.0 / self.opt.rate_hz
+        duration = math.ceil(duration * self.opt.rate_hz - 1e-9) * period  # the last tick lands on `end`
         start = np.clip(start, self.lo, self.hi)
         contacts = self.gait.contacts(phase_c)  # the gait is paused: its contact state holds
         sched = Scheduler(self.opt.rate_hz, clock=self.clock)
-        sched.run(duration, lambda t: self._send(t_offset + t, stage, phase_c, ramp_pose(start, end, t, duration),
+        t0 = self.clock()
+        if starts_gait or self.t_gait0 is None:
+            self.t_gait0 = self.poller.t0 = t0 + duration + period
+        offset = t0 - self.t_gait0
+        sched.run(duration, lambda t: self._send(offset + t, stage, phase_c, ramp_pose(start, end, t, duration),
                                                  contacts),
-                  idle=self.poller if interruptible else None,
+                  start=t0, idle=self.poller if interruptible else None,
                   should_stop=(lambda: self.interrupts > 0) if interruptible else (lambda: False))
 
     def _stage(self, stage: str) -> None:

@@ -373,3 +373,28 @@ def test_meta_has_the_utc_time_of_the_first_gait_tick(tmp_path):
     gait_stage = next(datetime.fromisoformat(e["time"]) for e in events if e["kind"] == "stage" and e["message"] == "gait")
     assert start + timedelta(seconds=0.3) <= t0 <= end  # after the ramp in (at least 0.3 s here)
     assert abs((t0 - gait_stage).total_seconds()) < 0.1  # the stage event is logged just before t = 0
+
+
+def test_ticks_time_is_one_clock_across_stages(tmp_path):
+    """t never goes back: every stage's rows are timed from the gait's start, and the gait starts
+    one period after the ramp in's last tick (a ramp in of 0.305 s lasts 31 whole ticks at 100 Hz:
+    with a time base per stage its last row said t = +0.005 s, after the gait's first row at 0)."""
+    robot = load_robot("hexapod")
+    gait = make_gait(robot, 0.5, 0.3, freq_hz=2.0)
+    with VirtualBus.from_robot(robot) as vb:
+        options = RunOptions(log_dir=tmp_path, dry_run=True, quiet=True, ramp_in_min_s=0.305, allow_fast=True,
+                             cycles=1, rate_hz=100.0)
+        result = Experiment(robot, gait, options, Console(quiet=True)).run(vb.port)
+    meta, rows, _ = read_log(result.log_path)
+    assert meta["stop_reason"] == "completed"
+    t = np.array([float(r["t"]) for r in rows])
+    stage = [r["stage"] for r in rows]
+    assert np.all(np.diff(t) > 0)
+    first_gait = stage.index("gait")
+    last_ramp_in = t[first_gait - 1]
+    assert stage[first_gait - 1] == "ramp_in" and last_ramp_in < 0 <= t[first_gait]
+    # the ramp's ticks and the gait's lie on one grid of 10 ms deadlines ending at t = -10 ms
+    ramp_t = t[:first_gait]
+    assert len(ramp_t) + meta["ticks"]["overruns"] >= 32
+    np.testing.assert_allclose(ramp_t[-1], -0.010, atol=0.005)
+    assert stage[-1] == "ramp_out" and t[stage.index("ramp_out")] > t[first_gait + 1]
