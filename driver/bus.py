@@ -787,6 +787,34 @@ class Bus:
             except _PORT_ERRORS as exc:
                 raise AdapterUnplugged(self.port_name, op, str(exc)) from None
 
+    def packet_sender(self, op: str) -> Callable[[bytes], bool]:
+        """``send(packet) -> bool``: :meth:`send_packet` for a stream of packets on the port open
+        now, with its look-ups made once: under the bus lock, one ``os.write`` on the port's file
+        descriptor (what :meth:`send_packet` does, with fewer Python calls per packet: the tick's
+        path). A short write, a port without a descriptor, DEBUG logging or a port closed since
+        fall back to :meth:`send_packet`."""
+        port = self._require_port(op)
+        fd = port.fd
+        if fd is None or log.isEnabledFor(logging.DEBUG):
+            return lambda packet: self.send_packet(packet, op)
+        lock, write = self._lock, os.write
+
+        def send(packet: bytes) -> bool:
+            n = 0
+            with lock:
+                if self._port is port:
+                    try:
+                        n = write(fd, packet)
+                    except BlockingIOError:
+                        n = 0
+                    except _PORT_ERRORS as exc:
+                        raise AdapterUnplugged(self.port_name, op, str(exc)) from None
+                    if n == len(packet):
+                        return True
+            return self.send_packet(packet[n:], op)  # the rest after a short write, or closed since (raises)
+
+        return send
+
     def prepare_goal_writer(self, ids: Sequence[int]) -> "GoalWriter":
         """A fast callable for repeated sync writes of goal ticks to a fixed ID order."""
         return GoalWriter(self, [self._spec(i) for i in ids])
@@ -896,11 +924,26 @@ class GoalWriter:
         elif len(ticks) != len(self.ids):
             raise ValueError(f"expected {len(self.ids)} goal ticks (IDs {self.ids}), got {len(ticks)}")
         ok = True
+        for packet in self._packets(ticks):
+            ok = self.bus.send_packet(packet, "goal positions") and ok
+        return ok
+
+    def _packets(self, ticks: Sequence[int]):
+        """Each protocol's packet for ``ticks``, clipped to the servos' limits (updated in place)."""
         for index, limits, packet in self.groups:
             values = ticks if index is None else [ticks[i] for i in index]
-            packet.set([lo if v < lo else hi if v > hi else v for v, (lo, hi) in zip(values, limits)])
-            ok = self.bus.send_packet(packet.packet, "goal positions") and ok
-        return ok
+            yield packet.set([lo if v < lo else hi if v > hi else v for v, (lo, hi) in zip(values, limits)])
+
+    def frame(self, ticks: Sequence[int]) -> bytes:
+        """The bytes one call with ``ticks`` sends (every protocol's packet, clipped the same way), to
+        precompute a stream's goal writes: ``sender(frame)`` then sends exactly what ``writer(ticks)`` does."""
+        if len(ticks) != len(self.ids):
+            raise ValueError(f"expected {len(self.ids)} goal ticks (IDs {self.ids}), got {len(ticks)}")
+        return b"".join(bytes(p) for p in self._packets(ticks))
+
+    def sender(self) -> Callable[[bytes], bool]:
+        """``send(frame) -> bool``: a precomputed :meth:`frame` on the bus (:meth:`Bus.packet_sender`)."""
+        return self.bus.packet_sender("goal positions")
 
 
 def _group_tx(port: PortHandler, group: GroupSyncWrite | GroupSyncRead) -> int:

@@ -243,6 +243,45 @@ class CycleTable:
             ticks = [b + s * a for a, b, s in zip(angles, self._bias, self._scale)]
         return angles, [round(t) for t in ticks], contacts
 
+    def tick_pieces(self) -> tuple[list[float], list[list[int]]]:
+        """The servo ticks of :meth:`setpoint` over the cycle as a step function: ``(breaks, ticks)``
+        with ``breaks[0] = 0`` such that ``setpoint(p)[1] == ticks[k]`` for ``breaks[k] <= p <
+        breaks[k + 1]`` (the last piece ends at 2 pi), so a tick can look its goals up.
+
+        Within a table cell every joint's tick is linear in the phase, so its rounding changes
+        exactly where it crosses a half tick: those crossings, and the contact transitions where
+        unsmoothed lifts step, are the only places the ticks can change. Each piece's ticks are
+        :meth:`setpoint`'s own at the piece's midpoint; neighbours with equal ticks are merged.
+        """
+        n, nj, w = self.phases, self._n_joints, self._width
+        rows = np.frombuffer(self._rows, dtype=float).reshape(n, w)
+        slopes = np.frombuffer(self._slopes, dtype=float).reshape(n, w)
+        if self._steps or self._limits:  # setpoint recomputes the ticks from the (clamped) angles
+            bias, scale = np.asarray(self._bias), np.asarray(self._scale)
+            start, rise = bias + scale * rows[:, :nj], scale * slopes[:, :nj]
+        else:
+            start, rise = rows[:, nj:], slopes[:, nj:]
+        low, high = np.minimum(start, start + rise), np.maximum(start, start + rise)
+        first, last = np.ceil(low - 0.5), np.floor(high - 0.5)  # half ticks k + 0.5 inside the cell
+        count = np.where(rise != 0.0, np.maximum(0, last - first + 1), 0).astype(np.int64)
+        cell, joint = np.nonzero(count)
+        reps = count[cell, joint]
+        cell, joint = np.repeat(cell, reps), np.repeat(joint, reps)
+        k = first[cell, joint] + np.arange(len(cell)) - np.repeat(np.cumsum(reps) - reps, reps)
+        crossings = (cell + (k + 0.5 - start[cell, joint]) / rise[cell, joint]) / self._per_rad
+        transitions = [(x - o) % hb.TWO_PI for o in self._leg_offset for x in (0.0, self._stance_limit)]
+        edges = np.unique(np.concatenate([[0.0], crossings, transitions]))
+        edges = edges[(edges >= 0.0) & (edges < hb.TWO_PI)]
+        mids = 0.5 * (edges + np.append(edges[1:], hb.TWO_PI))
+        breaks: list[float] = []
+        ticks: list[list[int]] = []
+        for edge, mid in zip(edges.tolist(), mids.tolist()):
+            value = self.setpoint(mid)[1]
+            if not ticks or value != ticks[-1]:
+                breaks.append(edge)
+                ticks.append(value)
+        return breaks, ticks
+
     def angles(self, phase_c) -> np.ndarray:
         """Interpolated angles (..., n_joints) at any array of phases (tests, benchmarks)."""
         phase_c = np.asarray(phase_c, dtype=float)

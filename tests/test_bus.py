@@ -224,15 +224,53 @@ def test_refused_instruction_is_a_command_error(quadruped):
             bus.write(10, "goal_position", 2000)
 
 
+def test_precomputed_frames_land_like_the_writer_and_a_short_write_sends_only_the_rest(quadruped, monkeypatch):
+    ids = [j.id for j in quadruped.joints]
+    with VirtualBus.from_robot(quadruped) as vb, Bus(vb.port, quadruped) as bus:
+        bus.configure()
+        writer = bus.prepare_goal_writer(ids)
+        send = writer.sender()
+        frame = writer.frame([600] * len(ids))  # the 2.0 and the 1.0 packet in one write, clipped
+        before = vb.stats["packets"]
+        assert send(frame) is True
+        bus.ping(1)
+        assert vb.stats["packets"] - before == 3
+        assert [vb.servo(j.id).goal_position for j in quadruped.joints] == [min(max(600, min(j.tick_limits)),
+                                                                                max(j.tick_limits))
+                                                                            for j in quadruped.joints]
+        written = []
+        real_write = bus_module.os.write
+
+        def short(fd, data):  # the kernel takes only part of the frame
+            n = real_write(fd, bytes(data[:10]) if not written else data)
+            written.append(bytes(data[:n]))
+            return n
+
+        monkeypatch.setattr(bus_module.os, "write", short)
+        frame = writer.frame([500] * len(ids))
+        send = writer.sender()  # binds os.write when made
+        assert send(frame) is True
+        monkeypatch.undo()
+        assert b"".join(written) == frame  # the rest once, nothing sent twice
+        bus.ping(1)
+        assert vb.servo(1).goal_position == 500
+        bus.close()
+        with pytest.raises(PortError, match="closed bus"):
+            send(frame)
+
+
 def test_unplugged_adapter_is_typed_and_close_survives_it(quadruped):
     ids = [j.id for j in quadruped.joints]
     with VirtualBus.from_robot(quadruped) as vb:
         bus = Bus(vb.port, quadruped).open()
         writer = bus.prepare_goal_writer(ids)
         assert writer([512] * len(ids))
+        send, frame = writer.sender(), writer.frame([512] * len(ids))
         vb.unplug()
         with pytest.raises(AdapterUnplugged, match="adapter unplugged during goal positions"):
             writer([512] * len(ids))
+        with pytest.raises(AdapterUnplugged, match="adapter unplugged during goal positions"):
+            send(frame)  # the gait tick's precomputed write
         with pytest.raises(AdapterUnplugged):
             bus.read_positions()
         bus.close()  # tries torque off, then closes: no exception

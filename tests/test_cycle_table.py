@@ -67,3 +67,21 @@ def test_a_clamped_gait_is_clamped_after_interpolation():
 def test_table_size_doubles_for_a_steep_gait():
     gait = make_gait(load_robot("quadruped"), D=0.9)
     assert gait.cycle_table(phases=1024).phases > 1024
+
+
+@pytest.mark.parametrize("case", [*GAITS, "quadruped clamped"])
+def test_tick_pieces_are_the_setpoint_ticks_at_every_phase(case):
+    """The step function the gait tick looks its goals up in equals setpoint's own ticks at random
+    phases, at the contact transitions and on both sides of every step (1e-12 and 1e-9 rad)."""
+    name, _, _ = case.partition(" ")
+    opts = dict(amp_shoulder_deg=80.0, allow_clamp=True) if case.endswith("clamped") else GAITS[case]
+    table = make_gait(load_robot(name), **opts).cycle_table()
+    breaks, ticks = table.tick_pieces()
+    assert breaks[0] == 0.0 and np.all(np.diff(breaks) > 0) and len(breaks) == len(ticks)
+    assert all(a != b for a, b in zip(ticks, ticks[1:]))  # merged: every break is a change
+    b = np.array(breaks[1:])
+    phases = np.concatenate([near_transitions(table.gait, 3000, seed=1),
+                             (b[:, None] + np.array([-1e-9, -1e-12, 1e-12, 1e-9])).ravel()])
+    for p in np.mod(phases, TWO_PI).tolist():
+        k = int(np.searchsorted(b, p, side="right"))
+        assert ticks[k] == table.setpoint(p)[1], p

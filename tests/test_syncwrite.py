@@ -89,3 +89,37 @@ def test_per_servo_crc_tables_equal_the_sdks(size, limit):
     for _ in range(200):
         values = [rng.randrange(limit) for _ in ids]
         assert bytes(packet.set(values)) == sdk_packet(2.0, 116, size, ids, values)
+
+
+@pytest.mark.parametrize("name", ["myriapod", "quadruped"])
+def test_the_gait_ticks_precomputed_writes_are_the_sdks_packets_of_the_exact_setpoints(name):
+    """What the gait tick sends at a phase (the piece's precomputed frame) is, byte for byte, what
+    dynamixel-sdk's GroupSyncWrite sends for CycleTable.setpoint's ticks at that phase clipped to
+    the joints' tick limits: one packet per protocol (the quadruped has an AX-12A on 1.0)."""
+    import bisect
+    import math
+
+    import numpy as np
+
+    from gaitrun.driver.bus import GoalWriter, ServoSpec
+    from gaitrun.gaits import make_gait
+    from gaitrun.robots import load_robot
+
+    robot = load_robot(name)
+    table = make_gait(robot).cycle_table()
+    writer = GoalWriter(None, [ServoSpec.of(j) for j in robot.joints])
+    breaks, ticks = table.tick_pieces()
+    frames = [writer.frame(v) for v in ticks]
+    groups = {}
+    for k, j in enumerate(robot.joints):
+        groups.setdefault(j.servo.protocol, []).append(k)
+    rng = np.random.default_rng(5)
+    for p in [0.0, *rng.uniform(0, 2 * math.pi, 300).tolist(), *(b + 1e-12 for b in breaks[1:50])]:
+        exact = table.setpoint(p)[1]
+        clipped = [min(max(v, min(j.tick_limits)), max(j.tick_limits)) for v, j in zip(exact, robot.joints)]
+        expected = b"".join(
+            sdk_packet(float(protocol), robot.joints[ks[0]].servo.item("goal_position").address,
+                       robot.joints[ks[0]].servo.item("goal_position").size,
+                       [robot.joints[k].id for k in ks], [clipped[k] for k in ks])
+            for protocol, ks in groups.items())
+        assert frames[bisect.bisect_right(breaks, p) - 1] == expected, p
