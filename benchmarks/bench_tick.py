@@ -1,14 +1,21 @@
-"""The runner's gait tick as the scheduler calls it: the previous path and today's, side by side.
+"""The runner's gait tick as the scheduler calls it: three generations side by side in one run.
 
-Both write the myriapod's 23 goal positions to `gaitrun virtual-bus myriapod` in a separate
-process and format the ticks.csv row, once per period after a sleep, in alternation (one
-previous, one current), measured with this thread's CPU clock (time.thread_time):
+Each writes the myriapod's 23 goal positions to `gaitrun virtual-bus myriapod` in a separate
+process and produces the ticks.csv row, once per period after a sleep, in rotation (one tick of
+each path in turn), measured with this thread's CPU clock (time.thread_time):
 
-* previous: `Gait.pose` (the formulas), `np.clip` to the joint limits, `Gait.angles_to_ticks`,
+* formulas: `Gait.pose` (the formulas), `np.clip` to the joint limits, `Gait.angles_to_ticks`,
   the goal frame filled with numpy and sent by the SDK's `syncWriteTxOnly` (packet rebuilt and
   its CRC computed in Python, input flushed, written), the row built with f-strings;
-* current: `CycleTable.setpoint` (interpolated angles and ticks, exact contacts), `GoalWriter`
-  (clip, in-place SyncWritePacket, one os.write), the row from one format string.
+* previous: `CycleTable.setpoint` (interpolated angles and ticks, exact contacts), `GoalWriter`
+  (clip, in-place SyncWritePacket, `Bus.send_packet`: one os.write), the row from one format
+  string written at once;
+* current (the runner's own `Experiment._gait_tick`, called on an Experiment set up as for its
+  gait stage): the goal write looked up among the precomputed
+  ones (`CycleTable.tick_pieces` -> `GoalWriter.frame`, bisect on the phase) and sent by
+  `GoalWriter.sender()` (one os.write), the tick queued for ticks.csv; the rows are written by
+  `TickRecorder.write_pending` in the slack, 32 at a time, measured apart ("rows, per row") and
+  added to the tick's p50 in the last line, so nothing moved out of the tick goes uncounted.
 
 Run: python benchmarks/bench_tick.py [--ticks 3000] [--rate 600] [--load 0]
 """
@@ -20,16 +27,22 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
 from dynamixel_sdk import PacketHandler
+from rich.console import Console
 
 from gaitrun.driver.bus import Bus
+from gaitrun.driver.runlog import RunLog
+from gaitrun.experiment import Experiment, RunOptions
 from gaitrun.gaits import make_gait
 from gaitrun.robots import load_robot
+from gaitrun.tick_recorder import TickRecorder
 
 TWO_PI = 2 * math.pi
+BATCH = 32  # rows written per slack (gaitrun.experiment.Experiment._idle)
 
 
 def main() -> None:
@@ -51,15 +64,24 @@ def main() -> None:
                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.load)]
     sink = open(os.devnull, "w")
+    log = RunLog(tempfile.mkdtemp(), "myriapod", {})
     try:
         port = server.stdout.readline().split(":", 1)[1].strip()
         bus = Bus(port, robot).open()
         writer = bus.prepare_goal_writer(ids)
+        runner = Experiment(robot, gait, RunOptions(rate_hz=args.rate, quiet=True), Console(quiet=True))
+        runner.table, runner.writer = table, writer
+        c0 = time.process_time()
+        runner._prepare_gait_writes()
+        build_s = time.process_time() - c0
+        frames = runner._frames
+        runner.recorder = recorder = TickRecorder(log, gait, args.rate, table)
+        pending = recorder.pending
         ph2 = PacketHandler(2.0)
         frame = np.zeros((len(ids), 3), dtype=np.uint8)
         frame[:, 0] = ids
 
-        def previous(t: float) -> None:
+        def formulas(t: float) -> None:
             phase_c = (TWO_PI * gait.freq_hz * t) % TWO_PI
             angles, contacts = gait.pose(phase_c)
             angles = np.clip(angles, lo, hi)
@@ -73,7 +95,7 @@ def main() -> None:
             sink.write(f"{t:.6f},gait,{phase_c:.6f},{phase_b:.6f}," + ",".join(f"{a:.4f}" for a in angles) + ","
                        + ",".join("1" if c else "0" for c in contacts) + ",1\n")
 
-        def current(t: float) -> None:
+        def previous(t: float) -> None:
             phase_c = (TWO_PI * gait.freq_hz * t) % TWO_PI
             angles, ticks, contacts = table.setpoint(phase_c)
             ok = writer(ticks)
@@ -81,29 +103,45 @@ def main() -> None:
             sink.write(row % (t, "gait", phase_c, phase_b, *angles, *contacts, ok))
             sink.write("\n")
 
-        cpu = {"previous": [], "current": []}
+        paths = {"formulas": formulas, "previous": previous, "current": runner._gait_tick}
+        cpu: dict[str, list[float]] = {name: [] for name in paths}
+        rows_cpu, rows_done = 0.0, 0
         clock = time.thread_time
         period = 1.0 / args.rate
         t0 = time.monotonic()
-        for n in range(2 * args.ticks):
-            name, fn = ("previous", previous) if n % 2 == 0 else ("current", current)
-            time.sleep(period)
-            c0 = clock()
-            fn(time.monotonic() - t0)
-            cpu[name].append(clock() - c0)
+        for _ in range(args.ticks):
+            for name, fn in paths.items():
+                time.sleep(period)
+                c0 = clock()
+                fn(time.monotonic() - t0)
+                cpu[name].append(clock() - c0)
+                if name == "current" and len(pending) >= BATCH:  # the slack after the tick
+                    c0, k = clock(), len(pending)
+                    recorder.write_pending()
+                    rows_cpu += clock() - c0
+                    rows_done += k
         bus.close(torque_off=False)
     finally:
         for p in busy:
             p.kill()
         server.terminate()
         server.wait()
-    print(f"myriapod gait tick, {args.ticks} ticks each, alternating, one per {period * 1e3:.2f} ms; "
+        log.close("benchmark")
+    print(f"myriapod gait tick, {args.ticks} ticks of each path, in rotation, one per {period * 1e3:.2f} ms; "
           f"{args.load} busy processes; load average {os.getloadavg()[0]:.2f}")
+    print(f"precomputed goal writes: {len(frames)} pieces, {sum(map(len, frames)) / 1e3:.0f} kB, "
+          f"built in {build_s * 1e3:.0f} ms of CPU")
     print(f"{'path':<9} {'as called p50':>14} {'p99':>8}  (µs of CPU)")
+    p50 = {}
     for name, v in cpu.items():
-        print(f"{name:<9} {np.percentile(v, 50) * 1e6:>14.1f} {np.percentile(v, 99) * 1e6:>8.1f}")
-    print(f"ratio previous / current, as called p50: "
-          f"{np.percentile(cpu['previous'], 50) / np.percentile(cpu['current'], 50):.2f}")
+        p50[name] = np.percentile(v, 50) * 1e6
+        print(f"{name:<9} {p50[name]:>14.1f} {np.percentile(v, 99) * 1e6:>8.1f}")
+    per_row = rows_cpu / max(rows_done, 1) * 1e6
+    print(f"current's ticks.csv rows, written {BATCH} at a time in the slack: {per_row:.1f} µs per row; "
+          f"current + its row: {p50['current'] + per_row:.1f} µs")
+    print(f"ratio previous / current (p50): {p50['previous'] / p50['current']:.2f}; "
+          f"previous / (current + row): {p50['previous'] / (p50['current'] + per_row):.2f}; "
+          f"formulas / (current + row): {p50['formulas'] / (p50['current'] + per_row):.2f}")
 
 
 if __name__ == "__main__":

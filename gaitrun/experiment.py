@@ -15,6 +15,7 @@ and health polling between ticks (and a servo lost while streaming) are :mod:`ga
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import math
 import platform
@@ -122,13 +123,24 @@ class Experiment:
         self.scheduler = Scheduler(options.rate_hz, clock=clock)
         self.display = RunDisplay(console, options.cycles, enabled=not options.quiet)
         self.log: RunLog | None = None
-        self.current = neutral_pose(robot)  # last commanded pose (deg)
+        self._current = neutral_pose(robot)  # last pose a ramp commanded (None: the gait's at _last_phase)
+        self.table = None  # the gait stage's CycleTable (None: the stage's _gait_tick needs none, as replay's)
         self.t_gait0: float | None = None
         self.writer: Callable[[np.ndarray], bool] | None = None  # set once torque is on
         self.recorder: TickRecorder | None = None  # ticks.csv, opened once torque is on
         self.poller: SlackPoller | None = None  # readback and health between ticks (set in run)
         self._last_phase = 0.0
         self._ticks_before_gait = 0
+        self._display_every = max(1, int(options.rate_hz // 25))  # gait ticks between display updates
+
+    @property
+    def current(self):
+        """The last commanded pose (deg): a ramp's last, or the gait's at its last tick's phase."""
+        return self._current if self._current is not None else self.table.setpoint(self._last_phase)[0]
+
+    @current.setter
+    def current(self, angles) -> None:
+        self._current = angles
 
     # -- signals -------------------------------------------------------------------------
     def _on_signal(self, signum, _frame) -> None:
@@ -229,6 +241,7 @@ class Experiment:
                 with contextlib.suppress(Exception):
                     self._stack.close()  # the live display
                 unconfirmed = self._torque_off(bus, log)
+                self._write_pending_rows(log)
                 if unconfirmed:
                     named = ", ".join(self._joint_label(i) for i in unconfirmed)
                     if code == 0:
@@ -302,7 +315,8 @@ class Experiment:
         log.event("torque_on", "torque enabled")
         self._stack.enter_context(self.display)  # the live display starts after the prompt
         self.writer = bus.prepare_goal_writer(self.ids)
-        self.recorder = TickRecorder(log, gait, opt.rate_hz)
+        self._prepare_gait_writes()
+        self.recorder = TickRecorder(log, gait, opt.rate_hz, self.table)
         self.poller.start()
 
         with bus.retrying(0):  # while streaming a failed read is counted, not retried
@@ -315,8 +329,9 @@ class Experiment:
             duration = opt.cycles / gait.freq_hz
             log.set_t0(time.time() - (self.clock() - self.t_gait0))  # the absolute time base of t (written at close)
             self._ticks_before_gait = self.scheduler.stats.count
-            self.scheduler.run(duration, self._gait_tick, start=self.t_gait0, idle=self.poller,
+            self.scheduler.run(duration, self._gait_tick, start=self.t_gait0, idle=self._idle,
                                should_stop=lambda: self.interrupts > 0)
+            self.recorder.write_pending()
             # ramp out to neutral, from where the servos are
             here = self._present_or_commanded(bus)
             t_out = ramp_duration(here, neutral_pose(self.robot), opt.max_speed_dps, 1.0)
@@ -368,20 +383,65 @@ class Experiment:
         st.bus_errors = self.bus_errors
         self.display.refresh()
 
+    def _prepare_gait_writes(self) -> None:
+        """Every goal write of the gait stage, precomputed from the table (see :meth:`_gait_tick`):
+        the phases where the goal ticks change and each piece's bytes, ~3200 x 83 B for the myriapod."""
+        if self.table is None:
+            return
+        self._breaks, ticks = self.table.tick_pieces()
+        self._frames = [self.writer.frame(v) for v in ticks]
+        self._send_frame = self.writer.sender()
+        self._omega = TWO_PI * self.gait.freq_hz
+
     def _gait_tick(self, t: float) -> None:
-        phase_c = (TWO_PI * self.gait.freq_hz * t) % TWO_PI
+        """The gait stage's tick: the phase from the send time, the goal write looked up among the
+        precomputed ones (``CycleTable.tick_pieces`` -> ``GoalWriter.frame``: the bytes the exact
+        path, ``setpoint`` -> ``writer``, would send at this phase) and sent with one write; the
+        ticks.csv row is queued (written in the slack, :meth:`_idle`); the display now and then."""
+        phase_c = (self._omega * t) % TWO_PI
         self._last_phase = phase_c
-        angles, ticks, contacts = self.table.setpoint(phase_c)  # angles interpolated, contacts exact
-        self._emit(t, "gait", phase_c, angles, ticks, contacts)
+        ok = self._send_frame(self._frames[bisect.bisect_right(self._breaks, phase_c) - 1])
+        self._current = None  # the gait's pose at _last_phase
+        pending = self.recorder.pending
+        pending.append((t, phase_c, ok))
+        if not ok:
+            self.bus_errors += 1
+        if len(pending) >= self.recorder.per_cycle:  # no slack for a whole cycle: write them now
+            self.recorder.write_pending()
         st = self.display.state
+        st.ticks += 1
+        if st.ticks % self._display_every == 0:
+            self._gait_display(t)
+
+    def _gait_display(self, t: float) -> None:
+        st = self.display.state
+        st.bus_errors = self.bus_errors
         st.cycles_done = min(self.gait.freq_hz * t, self.opt.cycles)
-        if self.display.enabled and st.ticks % 25 == 0:
+        if self.display.enabled:
             stats = self.scheduler.stats
             st.overruns = stats.overruns
             st.skipped_fraction = stats.skipped_fraction()
             recent = stats.recent(500)
             st.lateness_p99_ms, st.tick_cpu_p99_us = recent["lateness_ms_p99"], recent["tick_cpu_us_p99"]
             st.rate_hz = (stats.count - self._ticks_before_gait) / (t + 1.0 / self.opt.rate_hz)
+            self.display.refresh()
+
+    def _idle(self, budget: float) -> None:
+        """The slack after a gait tick: readback and health (the poller), then queued ticks.csv rows,
+        a batch at a time, while they fit (a quarter of a period is left for the next tick)."""
+        until = self.clock() + budget - 0.25 / self.opt.rate_hz
+        self.poller(budget)
+        if len(self.recorder.pending) >= 32:
+            self.recorder.write_pending(until, self.clock)
+
+    def _write_pending_rows(self, log: RunLog) -> None:
+        """The queued ticks.csv rows, before the log closes (every exit path)."""
+        if self.recorder is None:
+            return
+        try:
+            self.recorder.write_pending()
+        except Exception as err:  # noqa: BLE001 - the log must still close
+            log.event("exception", f"ticks.csv rows not written: {err}", traceback=traceback.format_exc())
 
     def _ramp(self, stage: str, start: np.ndarray, end: np.ndarray, duration: float, *, phase_c: float,
               interruptible: bool = True, starts_gait: bool = False) -> None:

@@ -186,7 +186,9 @@ def test_injected_overload_stops_the_run_naming_the_servo(tmp_path):
     assert any(e["kind"] == "fault" and e["servo"] == 4 for e in events)
     # torque off at once: no ramp out, and the run ended long before its 5 cycles (501 gait ticks)
     assert not [r for r in rows if r["stage"] == "ramp_out"]
-    assert len([r for r in rows if r["stage"] == "gait"]) < 250
+    gait_rows = [r for r in rows if r["stage"] == "gait"]
+    assert 0 < len(gait_rows) < 250
+    assert len(gait_rows) == meta["ticks"]["count"]  # the rows queued by the gait ticks were written
 
 
 def test_unplugged_adapter_ends_with_a_complete_log(tmp_path):
@@ -245,6 +247,9 @@ def test_second_sigint_disables_torque_at_once(tmp_path):
     assert meta["stop_reason"] == "interrupted" and "hard_stop" in kinds
     ramp_out = [r for r in rows if r["stage"] == "ramp_out"]
     assert len(ramp_out) < 50  # the 1 s ramp (100 ticks) was cut short
+    assert len([r for r in rows if r["stage"] == "gait"]) == meta["ticks"]["count"]  # every gait tick's row
+    stages = [r["stage"] for r in rows]
+    assert stages == sorted(stages, key=["ramp_in", "gait", "ramp_out"].index)  # in the order sent
 
 
 def test_real_hardware_asks_before_torque_and_refusal_moves_nothing(tmp_path):
