@@ -223,6 +223,8 @@ def test_missing_ids_are_refused_before_any_torque(tmp_path, capsys):
 def test_bad_run_arguments(tmp_path, capsys):
     assert main(["hexapod", "--dry-run", "--cycles", "0"]) == 1
     assert "--cycles must be at least 1" in capsys.readouterr().err
+    assert main(["hexapod", "--dry-run", "--rate", "0.5"]) == 1
+    assert "--rate must be at least 1 Hz, got 0.5" in capsys.readouterr().err
     assert main(["hexapod", "--silent", "3"]) == 1
     assert "add --dry-run" in capsys.readouterr().err
 
@@ -403,3 +405,17 @@ def test_ticks_time_is_one_clock_across_stages(tmp_path):
     assert len(ramp_t) + meta["ticks"]["overruns"] >= 32
     np.testing.assert_allclose(ramp_t[-1], -0.010, atol=0.005)
     assert stage[-1] == "ramp_out" and t[stage.index("ramp_out")] > t[first_gait + 1]
+
+
+def test_the_highest_rate_is_the_wires(tmp_path, capsys):
+    """--rate goes up to what the robot's sync write leaves on a 1 Mbps wire: the myriapod's 83-byte
+    write takes 0.83 ms, so 1200 Hz streams and 1300 Hz is refused naming 1204 Hz (docs/hardware.md)."""
+    args = ["myriapod", "--dry-run", "--cycles", "1", "--freq", "2", "--allow-fast", "--quiet", "--log-dir", str(tmp_path)]
+    assert main([*args, "--rate", "1300"]) == 2  # a refusal (preflight.RunRefused)
+    assert "the largest rate that fits is 1204 Hz" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())  # refused before a run log
+    assert main([*args, "--rate", "1200"]) == 0, capsys.readouterr().err
+    (run_dir,) = tmp_path.iterdir()
+    meta, rows, _ = read_log(run_dir)
+    assert meta["rate_hz"] == 1200 and meta["ticks"]["count"] + meta["ticks"]["overruns"] == 601
+    assert len([r for r in rows if r["stage"] == "gait"]) == meta["ticks"]["count"]

@@ -52,8 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _check(args: argparse.Namespace) -> None:
     if args.cycles < 1:
         raise GaitrunError(f"--cycles must be at least 1, got {args.cycles}")
-    if not 1.0 <= args.rate <= 1000.0:
-        raise GaitrunError(f"--rate must be within 1..1000 Hz, got {args.rate:g}")
+    if not args.rate >= 1.0:  # the highest rate is the wire's: preflight.check_rates names it for the robot
+        raise GaitrunError(f"--rate must be at least 1 Hz, got {args.rate:g}")
     if args.readback < 0 or args.readback > args.rate:
         raise GaitrunError(f"--readback must be within 0..--rate ({args.rate:g} Hz), got {args.readback:g}")
     if args.health < 0:
