@@ -414,7 +414,10 @@ class Experiment:
             self._gait_display(t)
 
     def _gait_display(self, t: float) -> None:
+        """Redraw what the previous update said, then update (so the stage's last tick, cycle N of N,
+        shows with the next stage, not as a cycle of its own)."""
         st = self.display.state
+        self.display.refresh()
         st.bus_errors = self.bus_errors
         st.cycles_done = min(self.gait.freq_hz * t, self.opt.cycles)
         if self.display.enabled:
@@ -424,7 +427,6 @@ class Experiment:
             recent = stats.recent(500)
             st.lateness_p99_ms, st.tick_cpu_p99_us = recent["lateness_ms_p99"], recent["tick_cpu_us_p99"]
             st.rate_hz = (stats.count - self._ticks_before_gait) / (t + 1.0 / self.opt.rate_hz)
-            self.display.refresh()
 
     def _idle(self, budget: float) -> None:
         """The slack after a gait tick: readback and health (the poller), then queued ticks.csv rows,
