@@ -18,6 +18,8 @@ import math
 import time
 from typing import Callable, Sequence
 
+import numpy as np
+
 from gaitrun.driver.runlog import CsvStream, RunLog, signless_zeros
 from gaitrun.gaits import Gait
 from gaitrun.gaits.gait import CycleTable
@@ -25,6 +27,7 @@ from gaitrun.gaits.table import row_format
 
 ANGLE_DIGITS = 4  # 1e-4 deg, far below one tick (0.088 deg on the X series)
 TWO_PI = 2.0 * math.pi
+CHUNK = 16  # queued rows formatted per look at the clock
 
 
 def tick_columns(gait: Gait) -> list[str]:
@@ -55,16 +58,16 @@ class TickRecorder:
 
     def write_pending(self, until: float | None = None, clock: Callable[[], float] = time.monotonic) -> None:
         """Write the queued gait ticks' rows, in order: all of them, or those that fit before
-        ``until`` on ``clock`` (checked every few rows)."""
-        pending = self.pending
-        if not pending or (until is not None and clock() >= until):
-            return
-        row, offset, setpoint, write = self._row, self._phase_offset, self._table.setpoint, self.csv.write
+        ``until`` on ``clock`` (checked every :data:`CHUNK` rows; their poses come from
+        :meth:`CycleTable.setpoints`, setpoint's numbers for many phases at once)."""
+        pending, row, write = self.pending, self._row, self.csv.write
         done = 0
-        for t, phase_c, ok in pending:
-            angles, _, contacts = setpoint(phase_c)
-            write(signless_zeros(row % (t, "gait", phase_c, (phase_c + offset) % TWO_PI, *angles, *contacts, ok)))
-            done += 1
-            if until is not None and done % 4 == 0 and clock() >= until:
-                break
+        while done < len(pending) and (until is None or clock() < until):
+            chunk = pending[done:done + CHUNK]
+            t, phase_c, ok = zip(*chunk)
+            angles, _, contacts = self._table.setpoints(phase_c)
+            phase_b = ((np.asarray(phase_c) + self._phase_offset) % TWO_PI).tolist()  # as in record()
+            for k, (a, c) in enumerate(zip(angles.tolist(), contacts.tolist())):
+                write(signless_zeros(row % (t[k], "gait", phase_c[k], phase_b[k], *a, *c, ok[k])))
+            done += len(chunk)
         del pending[:done]

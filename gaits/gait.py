@@ -243,6 +243,28 @@ class CycleTable:
             ticks = [b + s * a for a, b, s in zip(angles, self._bias, self._scale)]
         return angles, [round(t) for t in ticks], contacts
 
+    def setpoints(self, phase_c) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`setpoint` at many phases at once: (angles (n, n_joints), ticks, contacts (n, n_legs)),
+        the same arithmetic element by element, so the same numbers bit for bit (tests check it)."""
+        p = np.asarray(phase_c, dtype=float).ravel()
+        n, nj, w = self.phases, self._n_joints, self._width
+        x = p * self._per_rad
+        i = np.minimum(x.astype(np.int64), n - 1)
+        f = (x - i)[:, None]
+        rows = np.frombuffer(self._rows, dtype=float).reshape(n, w)[i]
+        slopes = np.frombuffer(self._slopes, dtype=float).reshape(n, w)[i]
+        values = rows + f * slopes
+        angles, ticks = values[:, :nj], values[:, nj:]
+        contacts = (p[:, None] + np.asarray(self._leg_offset)) % hb.TWO_PI < self._stance_limit
+        if self._steps or self._limits:
+            for j, leg in self._steps:
+                angles[:, j] = np.where(contacts[:, leg], *self._step_angle)
+            if self._limits:
+                lo, hi = np.array(self._limits).T
+                angles = np.minimum(np.maximum(angles, lo), hi)
+            ticks = np.asarray(self._bias) + np.asarray(self._scale) * angles
+        return angles, np.rint(ticks).astype(np.int64), contacts
+
     def tick_pieces(self) -> tuple[list[float], list[list[int]]]:
         """The servo ticks of :meth:`setpoint` over the cycle as a step function: ``(breaks, ticks)``
         with ``breaks[0] = 0`` such that ``setpoint(p)[1] == ticks[k]`` for ``breaks[k] <= p <
@@ -251,7 +273,7 @@ class CycleTable:
         Within a table cell every joint's tick is linear in the phase, so its rounding changes
         exactly where it crosses a half tick: those crossings, and the contact transitions where
         unsmoothed lifts step, are the only places the ticks can change. Each piece's ticks are
-        :meth:`setpoint`'s own at the piece's midpoint; neighbours with equal ticks are merged.
+        :meth:`setpoint`'s own at the piece's midpoint (:meth:`setpoints`); neighbours with equal ticks are merged.
         """
         n, nj, w = self.phases, self._n_joints, self._width
         rows = np.frombuffer(self._rows, dtype=float).reshape(n, w)
@@ -273,14 +295,10 @@ class CycleTable:
         edges = np.unique(np.concatenate([[0.0], crossings, transitions]))
         edges = edges[(edges >= 0.0) & (edges < hb.TWO_PI)]
         mids = 0.5 * (edges + np.append(edges[1:], hb.TWO_PI))
-        breaks: list[float] = []
-        ticks: list[list[int]] = []
-        for edge, mid in zip(edges.tolist(), mids.tolist()):
-            value = self.setpoint(mid)[1]
-            if not ticks or value != ticks[-1]:
-                breaks.append(edge)
-                ticks.append(value)
-        return breaks, ticks
+        values = self.setpoints(mids)[1]
+        change = np.ones(len(edges), dtype=bool)
+        change[1:] = (values[1:] != values[:-1]).any(axis=1)
+        return edges[change].tolist(), values[change].tolist()
 
     def angles(self, phase_c) -> np.ndarray:
         """Interpolated angles (..., n_joints) at any array of phases (tests, benchmarks)."""

@@ -85,3 +85,16 @@ def test_tick_pieces_are_the_setpoint_ticks_at_every_phase(case):
     for p in np.mod(phases, TWO_PI).tolist():
         k = int(np.searchsorted(b, p, side="right"))
         assert ticks[k] == table.setpoint(p)[1], p
+
+
+@pytest.mark.parametrize("case", [*GAITS, "quadruped clamped"])
+def test_setpoints_are_setpoint_bit_for_bit(case):
+    """The batch form (ticks.csv rows are written from it) gives setpoint's numbers exactly."""
+    name, _, _ = case.partition(" ")
+    opts = dict(amp_shoulder_deg=80.0, allow_clamp=True) if case.endswith("clamped") else GAITS[case]
+    table = make_gait(load_robot(name), **opts).cycle_table()
+    phases = near_transitions(table.gait, 2000, seed=2)
+    angles, ticks, contacts = table.setpoints(phases)
+    for k, p in enumerate(phases.tolist()):
+        a, t, c = table.setpoint(p)
+        assert angles[k].tolist() == a and ticks[k].tolist() == t and contacts[k].tolist() == c, p

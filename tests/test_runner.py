@@ -419,3 +419,35 @@ def test_the_highest_rate_is_the_wires(tmp_path, capsys):
     meta, rows, _ = read_log(run_dir)
     assert meta["rate_hz"] == 1200 and meta["ticks"]["count"] + meta["ticks"]["overruns"] == 601
     assert len([r for r in rows if r["stage"] == "gait"]) == meta["ticks"]["count"]
+
+
+def test_queued_gait_rows_are_the_rows_of_the_pose_sent(tmp_path):
+    """Rows written later from the queue are, byte for byte, the rows record() writes for
+    CycleTable.setpoint's pose at the same phase (the previous per-tick path); a deadline writes
+    only part of the queue, in order, and the rest comes next time."""
+    from gaitrun.driver.runlog import RunLog
+    from gaitrun.tick_recorder import TickRecorder
+
+    gait = make_gait(load_robot("myriapod"), 0.5, 0.1)
+    table = gait.cycle_table()
+    phases = np.random.default_rng(4).uniform(0, 2 * math.pi, 100).tolist()
+    phases[:3] = [0.0, 1e-7, -gait._leg_offset[1] % (2 * math.pi)]  # a contact transition too
+    logs = []
+    for name in ("queued", "at once"):
+        log = RunLog(tmp_path / name, "myriapod", {})
+        rec = TickRecorder(log, gait, 100.0, table)
+        for k, p in enumerate(phases):
+            if name == "queued":
+                rec.pending.append((0.01 * k - 0.3, p, k % 7 != 0))
+                if k == 40:
+                    now = iter([0.0] + [1.0] * 10)  # the deadline passes after the first chunk
+                    rec.write_pending(until=0.5, clock=lambda: next(now))
+                    assert len(rec.pending) == 41 - 16
+            else:
+                angles, _, contacts = table.setpoint(p)
+                rec.record(0.01 * k - 0.3, "gait", p, angles, contacts, k % 7 != 0)
+        rec.write_pending()
+        log.close("completed")
+        (run,) = (tmp_path / name).iterdir()
+        logs.append((run / "ticks.csv").read_text())
+    assert logs[0] == logs[1] and len(logs[0].splitlines()) == 101
