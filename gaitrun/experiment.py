@@ -406,8 +406,8 @@ class Experiment:
         pending.append((t, phase_c, ok))
         if not ok:
             self.bus_errors += 1
-        if len(pending) >= self.recorder.per_cycle:  # no slack for a whole cycle: write them now
-            self.recorder.write_pending()
+        if len(pending) >= self.recorder.per_cycle:  # no slack for a whole cycle: one chunk now
+            self.recorder.write_pending(until=0.0)
         st = self.display.state
         st.ticks += 1
         if st.ticks % self._display_every == 0:
@@ -433,7 +433,7 @@ class Experiment:
         a batch at a time, while they fit (a quarter of a period is left for the next tick)."""
         until = self.clock() + budget - 0.25 / self.opt.rate_hz
         self.poller(budget)
-        if len(self.recorder.pending) >= 32:
+        if len(self.recorder.pending) >= 32 and self.clock() < until:
             self.recorder.write_pending(until, self.clock)
 
     def _write_pending_rows(self, log: RunLog) -> None:

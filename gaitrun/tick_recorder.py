@@ -57,12 +57,12 @@ class TickRecorder:
         self.csv.write(signless_zeros(self._row % (t, stage, phase_c, phase_b, *angles, *contacts, ok)))
 
     def write_pending(self, until: float | None = None, clock: Callable[[], float] = time.monotonic) -> None:
-        """Write the queued gait ticks' rows, in order: all of them, or those that fit before
-        ``until`` on ``clock`` (checked every :data:`CHUNK` rows; their poses come from
-        :meth:`CycleTable.setpoints`, setpoint's numbers for many phases at once)."""
+        """Write the queued gait ticks' rows, in order: all of them, or with ``until`` :data:`CHUNK`
+        rows at a time until ``clock`` reaches it (at least one chunk). Their poses come from
+        :meth:`CycleTable.setpoints`, setpoint's numbers for many phases at once."""
         pending, row, write = self.pending, self._row, self.csv.write
         done = 0
-        while done < len(pending) and (until is None or clock() < until):
+        while done < len(pending) and (until is None or not done or clock() < until):
             chunk = pending[done:done + CHUNK]
             t, phase_c, ok = zip(*chunk)
             angles, _, contacts = self._table.setpoints(phase_c)

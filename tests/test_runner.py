@@ -440,9 +440,12 @@ def test_queued_gait_rows_are_the_rows_of_the_pose_sent(tmp_path):
             if name == "queued":
                 rec.pending.append((0.01 * k - 0.3, p, k % 7 != 0))
                 if k == 40:
-                    now = iter([0.0] + [1.0] * 10)  # the deadline passes after the first chunk
-                    rec.write_pending(until=0.5, clock=lambda: next(now))
+                    late = iter([1.0] * 10)  # the deadline has passed: one chunk all the same
+                    rec.write_pending(until=0.5, clock=lambda late=late: next(late))
                     assert len(rec.pending) == 41 - 16
+                    early = iter([0.0, 1.0])  # still before the deadline after the first chunk
+                    rec.write_pending(until=0.5, clock=lambda early=early: next(early))
+                    assert len(rec.pending) == 0  # 16 + 9: the rest fitted
             else:
                 angles, _, contacts = table.setpoint(p)
                 rec.record(0.01 * k - 0.3, "gait", p, angles, contacts, k % 7 != 0)
