@@ -83,24 +83,31 @@ class _Problem:
         radius = np.sqrt((np.einsum("nki,nki->nk", r, r) * active).sum(1) / cnt)
         scale = kmax.sum(1)
         speed = np.sqrt(((w[..., 0] ** 2 + w[..., 1] ** 2) * active).sum(1) / cnt)
-        columns = [r[..., 0], r[..., 1], w[..., 0], w[..., 1], law.k_forward, law.k_backward, law.k_n,
-                   law.axis[..., 0], law.axis[..., 1], active] + ([law.c_t, law.c_n] if box else [])
+        n, k = active.shape
         kept = max(int(active.sum(axis=1).max(initial=0)), 1)
-        if kept < active.shape[1]:
-            # forces on stance contacts only: a swing contact (every coefficient 0) adds exactly
-            # nothing, so each row keeps its active contacts first and the batch the widest row's count
-            order = np.argsort(~active, axis=1, kind="stable")[:, :kept]
-            columns = [np.take_along_axis(np.broadcast_to(a, active.shape), order, axis=1) for a in columns]
-        rx, ry, wx, wy, kf, kb, kn, tx, ty, on = columns[:10]
-        ct, cn = columns[10:] if box else (np.zeros(on.shape), np.zeros(on.shape))
-        on = on.astype(float)  # padding contacts: no axis, no coefficients, k_ref = 1 (so s > 0)
-        tx, ty, rx, ry = tx * on, ty * on, rx * on, ry * on
-        planes = [tx, ty, rx * ty - ry * tx, rx * tx + ry * ty, wx * tx + wy * ty, wy * tx - wx * ty,
-                  kf * kf * on, kb * kb * on, kn * kn * on,
-                  np.where(on > 0, reference_coefficient(kf, kb, kn) ** 2, 1.0), on, ct * on, cn * on,
-                  rx, ry, rx * rx, ry * ry, rx * ry, tx * tx, ty * ty, tx * ty]
-        data = np.ascontiguousarray(np.stack(planes))
-        return cls(data, box, bool(np.array_equal(law.k_forward, law.k_backward)), np.maximum(radius, 1e-9), np.maximum(scale, 1e-300), speed, active.sum(axis=1))
+        # forces on stance contacts only: a swing contact (every coefficient 0) adds exactly nothing,
+        # so each row keeps its active contacts first and the batch the widest row's count
+        order = np.argsort(~active, axis=1, kind="stable")[:, :kept] if kept < k else np.arange(k)[None, :]
+        flat = (order + k * np.arange(n)[:, None]).ravel()
+
+        def pick(a, *comps):
+            return np.broadcast_to(a, (n, k) + comps).reshape((n * k,) + comps)[flat].reshape((n, kept) + comps)
+
+        rr, ww, axis = pick(r, 2), pick(w, 2), pick(law.axis, 2)
+        kf, kb, kn = pick(law.k_forward), pick(law.k_backward), pick(law.k_n)
+        on = pick(active).astype(float)  # padding contacts: no axis, no coefficients, k_ref = 1 (so s > 0)
+        tx, ty, rx, ry = axis[..., 0] * on, axis[..., 1] * on, rr[..., 0] * on, rr[..., 1] * on
+        wx, wy = ww[..., 0], ww[..., 1]
+        data = np.empty((21, n, kept))
+        planes = {TX: tx, TY: ty, TZ: rx * ty - ry * tx, NZ: rx * tx + ry * ty, WT: wx * tx + wy * ty,
+                  WN: wy * tx - wx * ty, KF2: kf * kf * on, KB2: kb * kb * on, KN2: kn * kn * on,
+                  REF2: np.where(on > 0, reference_coefficient(kf, kb, kn) ** 2, 1.0), MASK: on,
+                  CT: pick(law.c_t) * on if box else 0.0, CN: pick(law.c_n) * on if box else 0.0,
+                  RX: rx, RY: ry, RXX: rx * rx, RYY: ry * ry, RXY: rx * ry, TXX: tx * tx, TYY: ty * ty, TXY: tx * ty}
+        for i, plane in planes.items():
+            data[i] = plane
+        return cls(data, box, bool(np.array_equal(law.k_forward, law.k_backward)), np.maximum(radius, 1e-9),
+                   np.maximum(scale, 1e-300), speed, active.sum(axis=1))
 
     def rows(self, idx, jacobian=True) -> "_Problem":
         """The sub-problem of rows idx (indices or a mask); without ``jacobian``, for the dissipation only."""
@@ -237,16 +244,24 @@ def _newton(p: _Problem, xi, eps, tol, max_iter):
     return xi, res, it
 
 
-def _backtrack(p: _Problem, x, step, o0, slope, eps, halvings=30):
-    """Step fractions t = 1/2, 1/4, ... until the dissipation satisfies Armijo: P(x + t step) <=
-    P(x) + 1e-4 t slope, P(x) = o0, slope = dP/dt at t = 0 (at most ``halvings``; then the last)."""
+def _backtrack(p: _Problem, x, step, o0, slope, eps, halvings=30, batch=3):
+    """The largest t in 1/2, 1/4, ... (at most ``halvings``; then the last) at which the dissipation
+    satisfies Armijo: P(x + t step) <= P(x) + 1e-4 t slope, P(x) = o0, slope = dP/dt at t = 0.
+    ``batch`` successive halvings are tried in one evaluation."""
     t, back, cur = np.ones(x.shape[0]), np.arange(x.shape[0]), p.rows(slice(None), jacobian=False)
-    for _ in range(halvings):
-        t[back] *= 0.5
-        o = cur.objective(x[back] + t[back, None] * step[back], eps[back])
-        bad = o > o0[back] + 1e-4 * t[back] * slope[back]
-        if not bad.any():
-            break
+    done = 0
+    while back.size and done < halvings:
+        levels = min(batch, halvings - done)
+        frac = 0.5 ** (done + 1 + np.arange(levels))  # (L,)
+        tt = np.repeat(frac[None, :], back.size, axis=0)  # (b, L)
+        trial = x[back, None, :] + tt[..., None] * step[back, None, :]
+        o = cur.rows(np.repeat(np.arange(back.size), levels)).objective(trial.reshape(-1, 3),
+                                                                          np.repeat(eps[back], levels))
+        good = o.reshape(-1, levels) <= (o0[back, None] + 1e-4 * tt * slope[back, None])
+        first = np.where(good.any(axis=1), np.argmax(good, axis=1), levels - 1)
+        t[back] = frac[first]
+        done += levels
+        bad = ~good.any(axis=1)
         back, cur = back[bad], cur.rows(bad)
     return t
 
