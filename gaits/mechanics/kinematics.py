@@ -203,37 +203,42 @@ def kinematics(body: Body, D: float, phi: float, phase_c, phase_b, amp_body: flo
     ub, ib = np.unique(pb, return_inverse=True)
     uc, ic = np.unique(pc, return_inverse=True)
     beta, dbeta, p, dp, com, dcom, bbar, dbbar = _spine(body, phi, a_b, ub)
-    back = (np.cos(-bbar)[:, None], np.sin(-bbar)[:, None])  # turning into the body frame (by -bbar)
-    nodes = _turn(p - com[:, None], *back)[ib]
-    com, dcom, dbbar, back = com[ib], dcom[ib], dbbar[ib], (back[0][ib], back[1][ib])
+    cb, sb = np.cos(-bbar)[:, None], np.sin(-bbar)[:, None]  # turning into the body frame (by -bbar)
+    nodes = _turn(p - com[:, None], cb, sb)[ib]
+    cb, sb, com, dcom, dbbar = cb[ib], sb[ib], com[ib], dcom[ib], dbbar[ib][:, None]
 
     pair, right = np.array(body.contact_pair), np.array(body.contact_right)
     psi = hb.leg_phase(uc[:, None], pair, phi, right)
     stance = hb.contact(psi, D).astype(bool)[ic]
+    # by components from here (each the same arithmetic as _turn / _perp on stacked vectors)
     if body.legged:
         side = np.where(right, -1.0, 1.0)
         theta = hb.shoulder_angle(psi, D, body.amp_shoulder)
         dtheta = shoulder_rate(psi, D, body.amp_shoulder)[ic]
-        local = np.stack((body.leg_length * np.sin(theta),
-                          side * (body.hip_half_width + body.leg_length * np.cos(theta))), axis=-1)[ic]
-        dlocal = np.stack((body.leg_length * np.cos(theta), -side * body.leg_length * np.sin(theta)), axis=-1)[ic]
+        lx, ly = (body.leg_length * np.sin(theta))[ic], (side * (body.hip_half_width + body.leg_length * np.cos(theta)))[ic]
+        dlx, dly = (body.leg_length * np.cos(theta))[ic], (-side * body.leg_length * np.sin(theta))[ic]
         node = pair - 1
         seg = beta[:, node]
-        turn = (np.cos(seg)[ib], np.sin(seg)[ib])
+        c, s = np.cos(seg)[ib], np.sin(seg)[ib]
         seg = seg[ib]
-        arm = _turn(local, *turn)
-        q = p[:, node][ib] + arm
-        dq_c = _turn(dlocal, *turn) * dtheta[..., None]
-        dq_b = dp[:, node][ib] + _perp(arm) * dbeta[:, node][ib][..., None]
+        ax, ay = c * lx - s * ly, s * lx + c * ly  # the leg's arm, world frame
+        px, py = p[:, node, 0][ib], p[:, node, 1][ib]
+        qx, qy = px + ax, py + ay
+        dqcx, dqcy = (c * dlx - s * dly) * dtheta, (s * dlx + c * dly) * dtheta
+        db = dbeta[:, node][ib]
+        dqbx, dqby = dp[:, node, 0][ib] + (-ay) * db, dp[:, node, 1][ib] + ax * db
         foot = seg - side * theta[ic]
     else:
         seg = beta[ib]
-        q, dq_b = p[ib], dp[ib]
-        dq_c = np.zeros_like(q)
+        qx, qy, dqbx, dqby = p[..., 0][ib], p[..., 1][ib], dp[..., 0][ib], dp[..., 1][ib]
+        dqcx = dqcy = np.zeros_like(qx)
         foot = seg
     bbar = bbar[ib]
-    r = _turn(q - com[:, None], *back)
-    dr_c = _turn(dq_c, *back)
-    dr_b = _turn(dq_b - dcom[:, None], *back) - _perp(r) * dbbar[:, None, None]
+    ux, uy = qx - com[:, None, 0], qy - com[:, None, 1]
+    rx, ry = cb * ux - sb * uy, sb * ux + cb * uy
+    ux, uy = dqbx - dcom[:, None, 0], dqby - dcom[:, None, 1]
+    r = np.stack((rx, ry), axis=-1)
+    dr_c = np.stack((cb * dqcx - sb * dqcy, sb * dqcx + cb * dqcy), axis=-1)
+    dr_b = np.stack(((cb * ux - sb * uy) - (-ry) * dbbar, (sb * ux + cb * uy) - rx * dbbar), axis=-1)
     return Kinematics(r=r, dr_c=dr_c, dr_b=dr_b, stance=stance, yaw=seg - bbar[:, None],
                       foot_yaw=foot - bbar[:, None], nodes=nodes)
