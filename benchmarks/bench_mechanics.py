@@ -1,17 +1,24 @@
 """Geometric mechanics: speed figures, the solver against scipy, the Stokes check.
 
-Run: python benchmarks/bench_mechanics.py [--quick] [--figures DIR]
+Run: python benchmarks/bench_mechanics.py [--quick] [--only scipy|map] [--baseline REV]
+         [--map-python PYTHON ...] [--figures DIR]
 Prints Markdown tables (copied into benchmarks/README.md) and writes the hexapod height-function
-figure to DIR (default benchmarks/figures). ``--quick`` skips the scipy comparison. The paper's
-findings (and the maps they read) are in bench_findings.py.
+figure to DIR (default benchmarks/figures). The solver table runs the previous solver (git show REV,
+default BASELINE) beside the current one and a per-shape scipy root in one run; the map table times
+`gaitrun map myriapod --grid 21 --jobs 2 --no-plot` with this installation and any other given by
+--map-python (alternating). ``--quick`` skips both. The paper's findings are in bench_findings.py.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import subprocess
 import sys
+import tempfile
 import time
+import types
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +34,7 @@ from gaitrun.gaits.mechanics.connection import (
     local_connection,
 )
 from gaitrun.gaits.mechanics.coordination import body_optimum
-from gaitrun.gaits.mechanics.ground import contact_law
+from gaitrun.gaits.mechanics.ground import contact_law, force_components
 from gaitrun.gaits.mechanics.kinematics import Body, kinematics
 from gaitrun.gaits.mechanics.optimize import scan_phase_offsets
 from gaitrun.gaits.mechanics.solver import _Problem, solve
@@ -35,6 +42,17 @@ from gaitrun.robots import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 NAMES = ("quadruped", "hexapod", "myriapod", "sidewinder")
+BASELINE = "1d309ab"  # main before issue 15's model work (the solver of 7666d68)
+
+
+def cpu_best_of(fn, repeat=3):
+    """Best process CPU time of ``repeat`` calls (other processes' load does not count)."""
+    times = []
+    for _ in range(repeat):
+        t = time.process_time()
+        fn()
+        times.append(time.process_time() - t)
+    return min(times)
 
 
 def best_of(fn, repeat=5):
@@ -71,42 +89,92 @@ def solve_costs() -> None:
               f"{t / 4096 * 1e6:.1f} µs | {sol.iterations} | {int((~sol.converged).sum())} |")
 
 
-def scipy_comparison(n: int = 200) -> None:
-    print(f"\n### Batched solver vs per-shape scipy.optimize.root ({n} shapes each, same start and residual)\n")
-    print("| robot | batched | scipy lm | ratio | lm converged | max abs diff xi / max abs xi | scipy hybr converged |")
-    print("|---|---|---|---|---|---|---|")
+def previous_solver(rev: str = BASELINE):
+    """The solver module as it was at git revision ``rev`` (its source from ``git show``, run against
+    today's ground laws, whose functions keep their signatures): the previous kernel, side by side."""
+    src = subprocess.run(["git", "show", f"{rev}:gaits/mechanics/solver.py"], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    module = types.ModuleType(f"solver_at_{rev}")
+    sys.modules[module.__name__] = module  # dataclasses look their module up
+    exec(compile(src, f"{rev}:gaits/mechanics/solver.py", "exec"), module.__dict__)
+    return module
+
+
+def plain_balance(r, w, law, i, eps):
+    """sum F and sum r x F of shape i from the force law by components (``ground.force_components``),
+    with its Jacobian: the per-shape problem scipy solves (shared by no batched kernel)."""
+    on = (law.k_forward[i] > 0) | (law.k_backward[i] > 0) | (law.k_n[i] > 0)
+    if law.c_t is not None:
+        on |= (law.c_t[i] > 0) | (law.c_n[i] > 0)
+    rx, ry, wx, wy = r[i, on, 0], r[i, on, 1], w[i, on, 0], w[i, on, 1]
+    box = {} if law.c_t is None else {"ct": law.c_t[i, on], "cn": law.c_n[i, on]}
+    coeffs = (law.k_forward[i, on], law.k_backward[i, on], law.k_n[i, on], law.axis[i, on, 0], law.axis[i, on, 1])
+
+    def f(x):
+        fx, fy, a, b, _, d = force_components(*coeffs, wx + x[0] - x[2] * ry, wy + x[1] + x[2] * rx, eps, True, **box)
+        e1, e2 = b * rx - a * ry, d * rx - b * ry  # dF/dxi = [[a, b, e1], [b, d, e2]]
+        g = np.array([fx.sum(), fy.sum(), (rx * fy - ry * fx).sum()])
+        jac = np.array([[a.sum(), b.sum(), e1.sum()], [b.sum(), d.sum(), e2.sum()],
+                        [e1.sum(), e2.sum(), (rx * e2 - ry * e1).sum()]])
+        return g, jac
+
+    return f
+
+
+def scipy_comparison(n: int = 200, rev: str = BASELINE) -> None:
+    old = previous_solver(rev)
+    print(f"\n### Batched solver, previous ({rev}) and current, vs per-shape scipy.optimize.root ({n} shapes each)\n")
+    print("The same shapes, eps and start (the viscous solution); scipy solves the plain per-shape balance "
+          "(``ground.force_components``, analytic Jacobian). Times are the best of 3 (process CPU).\n")
+    print("| robot | previous | current | speed-up | scipy lm | scipy / previous | scipy / current | lm converged | "
+          "max abs diff xi / max abs xi (lm, previous) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     rng = np.random.default_rng(1)
     for name in ("hexapod", "myriapod", "quadruped"):
         body = Body.from_robot(load_robot(name))
         kin = kinematics(body, 0.5, 0.3, rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 2 * np.pi, n))
         law = contact_law(body, kin)
         w = kin.shape_velocity(1.0, 1.0)
-        t0 = time.perf_counter()
-        sol = solve(kin.r, w, law)
-        t_batch = time.perf_counter() - t0
+        t_old = cpu_best_of(lambda kin=kin, w=w, law=law: old.solve(kin.r, w, law))
+        t_new = cpu_best_of(lambda kin=kin, w=w, law=law: solve(kin.r, w, law))
+        sol, sol_old = solve(kin.r, w, law), old.solve(kin.r, w, law)
         p = _Problem.build(kin.r, w, law)
-        eps = 1e-3 * p.speed
+        eps = 1e-3 * np.where(p.speed > 0, p.speed, 1.0)
         start = p.viscous()
-        results = {}
-        for method in ("lm", "hybr"):
-            xs, ok = np.zeros((n, 3)), np.zeros(n, dtype=bool)
-            t0 = time.perf_counter()
-            for i in range(n):
-                sub = p.rows(np.array([i]))
+        xs, ok = np.zeros((n, 3)), np.zeros(n, dtype=bool)
+        t0 = time.process_time()
+        for i in range(n):
+            f = plain_balance(kin.r, w, law, i, eps[i])
+            res = root(f, start[i], jac=True, method="lm", options={"xtol": 1e-13, "ftol": 1e-15})
+            xs[i] = res.x
+            ok[i] = np.abs(f(res.x)[0]).max() < 1e-8 * p.scale[i]
+        t_lm = time.process_time() - t0
+        two = ok & (sol.contacts >= 2)  # one contact leaves xi's rotation about it free
+        scale = np.abs(sol.xi).max()
+        diff = max(np.abs(xs[two] - sol.xi[two]).max(), np.abs(sol_old.xi - sol.xi).max()) / scale
+        print(f"| {name} | {t_old * 1e3:.0f} ms | {t_new * 1e3:.1f} ms | {t_old / t_new:.1f}x | {t_lm * 1e3:.0f} ms | "
+              f"{t_lm / t_old:.0f}x | {t_lm / t_new:.0f}x | {ok.sum()}/{n} | {diff:.1e} |")
 
-                def f(x, sub=sub, i=i, eps=eps):
-                    g, jac = sub.residual(x[None], eps[i:i + 1])
-                    return g[0], jac[0]
 
-                opts = {"xtol": 1e-13, "ftol": 1e-15} if method == "lm" else {"xtol": 1e-13}
-                r = root(f, start[i], jac=True, method=method, options=opts)
-                xs[i] = r.x
-                ok[i] = np.abs(f(r.x)[0]).max() < 1e-8 * sub.scale[0]
-            results[method] = (time.perf_counter() - t0, xs, ok)
-        t_lm, x_lm, ok_lm = results["lm"]
-        diff = np.abs(x_lm[ok_lm] - sol.xi[ok_lm]).max() / np.abs(sol.xi).max()
-        print(f"| {name} | {t_batch * 1e3:.0f} ms | {t_lm * 1e3:.0f} ms | {t_lm / t_batch:.0f}x | "
-              f"{ok_lm.sum()}/{n} | {diff:.1e} | {results['hybr'][2].sum()}/{n} |")
+def map_timing(pythons: list[str], robot: str = "myriapod", grid: int = 21, jobs: int = 2, rounds: int = 1) -> None:
+    """`gaitrun map ROBOT --grid N --jobs K --no-plot` in fresh processes, one per installation given
+    (alternating over ``rounds``): wall time, and CPU of the command and its workers (user + system)."""
+    print(f"\n### `gaitrun map {robot} --grid {grid} --jobs {jobs} --no-plot`\n")
+    print(f"load average before: {os.getloadavg()[0]:.2f}\n")
+    print("| installation | wall | CPU (user + sys) | CPU per cell | load after |")
+    print("|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as out:
+        for _ in range(rounds):
+            for python in pythons:
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
+                t = time.perf_counter()
+                subprocess.run([python, "-m", "gaitrun", "map", robot, "--grid", str(grid), "--jobs", str(jobs),
+                                "--no-plot", "-o", out], check=True, capture_output=True)
+                wall = time.perf_counter() - t
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+                print(f"| {python} | {wall:.1f} s | {cpu:.1f} s | {cpu / grid ** 2 * 1e3:.0f} ms | "
+                      f"{os.getloadavg()[0]:.2f} |")
 
 
 def predict_timing() -> None:
@@ -141,14 +209,24 @@ def stokes_check() -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="skip the scipy comparison")
+    ap.add_argument("--quick", action="store_true", help="skip the scipy comparison and the map timing")
+    ap.add_argument("--baseline", default=BASELINE, metavar="REV", help=f"git revision of the previous solver "
+                    f"(default {BASELINE})")
+    ap.add_argument("--map-python", action="append", default=[], metavar="PYTHON",
+                    help="also time `gaitrun map` with this interpreter's installation (repeatable; the "
+                         "current one always runs), e.g. a virtualenv of the previous version")
+    ap.add_argument("--only", choices=("scipy", "map"), help="run just that part")
     ap.add_argument("--figures", type=Path, default=ROOT / "benchmarks" / "figures")
     args = ap.parse_args()
     args.figures.mkdir(parents=True, exist_ok=True)
+    if args.only != "map" and not args.quick or args.only == "scipy":
+        scipy_comparison(rev=args.baseline)
+    if args.only == "map" or (not args.quick and args.only is None):
+        map_timing([sys.executable] + args.map_python)
+    if args.only:
+        return
     predict_timing()
     solve_costs()
-    if not args.quick:
-        scipy_comparison()
     stokes_check()
     from gaitrun.gaits.mechanics.heightmap import heightmap
 

@@ -29,6 +29,8 @@ from gaitrun.gaits.mechanics.ground import ContactLaw, axial_law, reference_coef
 
 EPS_STAGES = (1e-2,)  # continuation before the final eps_rel
 STAGE_TOL = 1e-6  # balance residual the continuation stages stop at
+STAGE_ITER = 12  # at most this many Newton iterations per continuation stage (a warm-up)
+PASS_ITER = 15  # Newton iterations at the final eps before stalled rows get the reweighted fallback
 STEP_CAP = 1.0  # Newton steps at most this many times the RMS shape-change speed
 WARM_ITER = 25  # Newton iterations from a given start before its unconverged rows restart viscous
 COMPACT = 0.5  # the working set of rows is compacted when at most this fraction of it is still iterating
@@ -301,8 +303,9 @@ def _reweighted(p: _Problem, xi, eps, tol, max_iter):
 
 
 def _balance(p: _Problem, xi, stages, eps_rel, tol, method, irls_iter, newton_iter, fallback=True):
-    """Iterate xi through the continuation stages (eps relative to each row's speed), then eps_rel;
-    Newton's stalled rows get reweighted iterations and Newton again (unless not ``fallback``)."""
+    """Iterate xi through the continuation stages (eps relative to each row's speed; warm-ups of at
+    most STAGE_ITER Newton iterations), then eps_rel. Rows Newton leaves unconverged after PASS_ITER
+    iterations get reweighted iterations and Newton again (unless not ``fallback``)."""
     it = 0
     for stage in [s for s in stages if s > eps_rel] + [eps_rel]:
         last = stage == eps_rel
@@ -313,10 +316,12 @@ def _balance(p: _Problem, xi, stages, eps_rel, tol, method, irls_iter, newton_it
             # damped Newton polishes the rows IRLS leaves above tolerance.
             xi, res, it = _reweighted(p, xi, eps, stol, irls_iter)
             if (res > stol).any():
-                xi, res, n_it = _newton(p, xi, eps, stol, newton_iter)
+                xi, res, n_it = _newton(p, xi, eps, stol, newton_iter if last else min(newton_iter, STAGE_ITER))
                 it += n_it
+        elif not last:
+            xi, res, it = _newton(p, xi, eps, stol, min(newton_iter, STAGE_ITER))
         else:
-            xi, res, it = _newton(p, xi, eps, stol, newton_iter)
+            xi, res, it = _newton(p, xi, eps, stol, min(newton_iter, PASS_ITER) if fallback else newton_iter)
             if fallback and (res > stol).any():  # stalled rows: reweighted iterations, then Newton again
                 xi, res, n_it = _reweighted(p, xi, eps, stol, irls_iter)
                 xi, res, m_it = _newton(p, xi, eps, stol, newton_iter)
