@@ -70,7 +70,8 @@ def main_() -> None:
             out = sys.stdout
             sys.stdout = io.StringIO()
             try:
-                seconds, code = timed(lambda: main(["setup", str(path or name), "--port", vb.port]))
+                argv = ["setup", str(path or name), "--port", vb.port]
+                seconds, code = timed(lambda: main(argv))  # noqa: B023 - called at once
             finally:
                 sys.stdout, sys.stdin = out, sys.__stdin__
             models = sorted({j.model for j in robot.joints})
