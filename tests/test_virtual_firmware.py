@@ -105,10 +105,18 @@ def test_protocol2_reserved_address_is_an_access_error(mixed):
 
 def test_action_with_nothing_registered_is_an_instruction_error(mixed):
     vb, port = mixed
-    for ph, servo_id, bit in ((P2, XL, wire.ERR_INSTRUCTION), (P1, AX, 0x40)):
-        ph.action(port, servo_id)  # the SDK does not read the reply of a unicast ACTION: read it here
-        status, result, error = ph.readTxRx(port, servo_id, 3, 1)  # the ACTION's status comes first
-        assert error == bit, (servo_id, status, result, error)
+    # Protocol 2.0: the SDK sends a unicast ACTION without reading its reply; read that status
+    # packet straight from the port (a second request would flush it if it had already arrived).
+    P2.action(port, XL)
+    port.setPacketTimeout(11)  # a status packet without parameters: 11 bytes
+    status, result = P2.rxPacket(port, False)
+    assert result == COMM_SUCCESS and status[8] == wire.ERR_INSTRUCTION, (status, result)  # byte 8: Error
+    # Protocol 1.0: the SDK's ACTION waits for the status itself but returns only the result,
+    # so send the same packet through txRxPacket, which also returns the status's error byte
+    txpacket = [0] * 6
+    txpacket[2], txpacket[3], txpacket[4] = AX, 2, 0x05  # ID, Length, ACTION
+    _, result, error = P1.txRxPacket(port, txpacket)
+    assert (result, error) == (COMM_SUCCESS, 0x40), (result, error)  # bit 6: Instruction Error
 
 
 def test_only_one_reg_write_is_held(mixed):
