@@ -46,6 +46,17 @@ def test_replay_reproduces_the_commanded_angles(recorded, tmp_path, capsys):
     assert same >= 0.95 * len(again) and abs(len(again) - len(original)) <= 2
     stages = [r["stage"] for r in csv.DictReader(open(replay_dir / "ticks.csv"))]
     assert stages[0] == "ramp_in" and stages[-1] == "ramp_out"
+    said = capsys.readouterr().out
+    assert said.strip() == f"completed: log {replay_dir}"  # --quiet keeps the line with the log path
+
+
+def test_replay_json_names_its_log(recorded, tmp_path, capsys):
+    assert main(["replay", str(recorded), "--dry-run", "--json", "-o", str(tmp_path)]) == 0
+    said = json.loads(capsys.readouterr().out)
+    (replay_dir,) = tmp_path.iterdir()
+    meta = json.loads((replay_dir / "meta.json").read_text())
+    assert said["log"] == str(replay_dir) and said["stop_reason"] == meta["stop_reason"] == "completed"
+    assert said["ticks"] == meta["ticks"]
 
 
 def test_replay_of_a_folder_that_is_no_run(tmp_path, capsys):

@@ -26,7 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where the replay's run folder goes (default runs/)")
     parser.add_argument("--max-speed", type=float, default=60.0, metavar="DEG_S", help="peak speed of the ramps")
     parser.add_argument("--yes", action="store_true", help="do not ask before enabling torque on real hardware")
-    parser.add_argument("--quiet", action="store_true", help="no live display")
+    parser.add_argument("--quiet", action="store_true", help="no live display (the final line with the log path stays)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object (stop reason, log, tick statistics)")
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -44,21 +45,25 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if not 0 <= args.readback <= rec.rate_hz:
         raise GaitrunError(f"--readback must be within 0..{rec.rate_hz:g} Hz (the run's rate), got {args.readback:g}")
     options = RunOptions(cycles=rec.cycles, rate_hz=rec.rate_hz, readback_hz=args.readback, log_dir=args.log_dir,
-                         port=args.port, dry_run=args.dry_run, yes=args.yes, quiet=args.quiet,
+                         port=args.port, dry_run=args.dry_run, yes=args.yes, quiet=args.quiet or args.json,
                          max_speed_dps=args.max_speed)
 
     def confirm(summary: str) -> bool:
-        console.print(summary)
+        console.print(summary, highlight=False, markup=False)
         return bench.confirm(console, "Enable torque and replay?")
 
     with bench.open_port(args, robot) as (port, _vb):
-        if not args.quiet:
+        if not (args.quiet or args.json):
             console.print(f"replaying {args.run_dir} on {robot.name}: {len(rec.t)} gait ticks at {rec.rate_hz:g} Hz "
                           f"({rec.cycles} cycles at {rec.freq_hz:g} Hz) on {port}", highlight=False, markup=False)
         result = Replay(robot, rec, options, console, confirm=confirm).run(port)
-    if result.exit_code == 0:
-        if not args.quiet:
-            console.print(f"[green]{result.stop_reason}:[/] log {escape(str(result.log_path))}", highlight=False)
+    if args.json:
+        print(json.dumps({"stop_reason": result.stop_reason, "exit_code": result.exit_code,
+                          "log": str(result.log_path), "ticks": result.stats}))
+        return result.exit_code
+    if result.exit_code == 0:  # also with --quiet: the one line that says where the log is
+        console.print(f"[green]{result.stop_reason}:[/] log {escape(str(result.log_path))}", highlight=False,
+                      soft_wrap=True)
     else:
         raise GaitrunError(f"{result.stop_reason.removeprefix('error: ')} (log {result.log_path})")
     return 0
