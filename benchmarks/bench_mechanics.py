@@ -158,23 +158,31 @@ def scipy_comparison(n: int = 200, rev: str = BASELINE) -> None:
 
 def map_timing(pythons: list[str], robot: str = "myriapod", grid: int = 21, jobs: int = 2, rounds: int = 1) -> None:
     """`gaitrun map ROBOT --grid N --jobs K --no-plot` in fresh processes, one per installation given
-    (alternating over ``rounds``): wall time, and CPU of the command and its workers (user + system)."""
+    (alternating over ``rounds``): wall time, CPU of the command and its workers (user + system), and
+    the largest per-cell difference of each installation's CSV from the first one's."""
     print(f"\n### `gaitrun map {robot} --grid {grid} --jobs {jobs} --no-plot`\n")
     print(f"load average before: {os.getloadavg()[0]:.2f}\n")
-    print("| installation | wall | CPU (user + sys) | CPU per cell | load after |")
-    print("|---|---|---|---|---|")
-    with tempfile.TemporaryDirectory() as out:
+    print("| installation | wall | CPU (user + sys) | CPU per cell | load after | max \\|Δ\\| bl_gm / bl_straight / "
+          "phase_offset_gm / yaw_gm vs the first (CSV, 6 digits) |")
+    print("|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        tables = {}
         for _ in range(rounds):
-            for python in pythons:
+            for k, python in enumerate(pythons):
+                out = Path(tmp) / str(k)
+                out.mkdir(exist_ok=True)
                 before = resource.getrusage(resource.RUSAGE_CHILDREN)
                 t = time.perf_counter()
                 subprocess.run([python, "-m", "gaitrun", "map", robot, "--grid", str(grid), "--jobs", str(jobs),
-                                "--no-plot", "-o", out], check=True, capture_output=True)
+                                "--no-plot", "-o", str(out)], check=True, capture_output=True)
                 wall = time.perf_counter() - t
                 after = resource.getrusage(resource.RUSAGE_CHILDREN)
                 cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+                tables[k] = np.genfromtxt(out / f"{robot}_map.csv", delimiter=",", names=True)
+                diff = " / ".join(f"{np.abs(tables[k][c] - tables[0][c]).max():.1e}"
+                                  for c in ("bl_gm", "bl_straight", "phase_offset_gm", "yaw_gm"))
                 print(f"| {python} | {wall:.1f} s | {cpu:.1f} s | {cpu / grid ** 2 * 1e3:.0f} ms | "
-                      f"{os.getloadavg()[0]:.2f} |")
+                      f"{os.getloadavg()[0]:.2f} | {diff} |")
 
 
 def predict_timing() -> None:

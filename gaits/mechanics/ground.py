@@ -235,7 +235,7 @@ def _min_norm_loads(r, stance, weight):
     scale = np.sqrt((np.einsum("nki,nki->nk", r, r) * m).sum(1) / np.maximum(m.sum(1), 1))
     A = np.concatenate((np.ones(r.shape[:2] + (1,)), r / np.maximum(scale, 1e-12)[:, None, None]), axis=-1)
     A = A * m[..., None]  # (n, K, 3): swing contacts drop out; loads in units of W, b = e_1
-    lam = linalg.solve(linalg.entries(np.einsum("nki,nkj->nij", A, A)), np.broadcast_to([1.0, 0.0, 0.0], (len(A), 3)),
+    lam = linalg.solve(linalg.entries(np.matmul(A.transpose(0, 2, 1), A)), np.broadcast_to([1.0, 0.0, 0.0], (len(A), 3)),
                        1e-12)
     z = np.einsum("nki,ni->nk", A, lam)
     todo = np.flatnonzero((z < 0).any(axis=1))  # rows whose unconstrained loads are not all >= 0
@@ -250,7 +250,7 @@ def _min_norm_loads(r, stance, weight):
         todo, a, la, za, g = todo[keep], a[keep], la[keep], za[keep], g[keep]
         if todo.size == 0:
             break
-        step = linalg.solve(linalg.entries(np.einsum("nki,nkj->nij", a * (za > 0)[..., None], a)), g, 1e-12)
+        step = linalg.solve(linalg.entries(np.matmul((a * (za > 0)[..., None]).transpose(0, 2, 1), a)), g, 1e-12)
         f0 = la[:, 0] - 0.5 * (za * za).sum(1)
         slope = np.einsum("ni,ni->n", g, step)
         t = np.ones(len(todo))
