@@ -121,15 +121,16 @@ def plain_balance(r, w, law, i, eps):
     return f
 
 
-def scipy_comparison(n: int = 200, rev: str = BASELINE) -> None:
+def scipy_comparison(n: int = 200, rev: str = BASELINE, larger: int = 2304) -> None:
     old = previous_solver(rev)
     print(f"\n### Batched solver, previous ({rev}) and current, vs per-shape scipy.optimize.root ({n} shapes each)\n")
     print("The same shapes, eps and start (the viscous solution); scipy solves the plain per-shape balance "
-          "(``ground.force_components``, analytic Jacobian). Times are the best of 3 (process CPU).\n")
+          "(``ground.force_components``, analytic Jacobian). Times are process CPU, best of 3. The last columns: "
+          f"a batch of {larger} shapes (the map's scan), against scipy's per-shape time from the {n}.\n")
     print("| robot | previous | current | speed-up | scipy lm | scipy / previous | scipy / current | lm converged | "
-          "max abs diff xi / max abs xi (lm, previous) |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    rng = np.random.default_rng(1)
+          f"max abs diff xi / max abs xi (lm, previous) | {larger}: previous / current | scipy / current |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    rng, rng_big = np.random.default_rng(1), np.random.default_rng(2)
     for name in ("hexapod", "myriapod", "quadruped"):
         body = Body.from_robot(load_robot(name))
         kin = kinematics(body, 0.5, 0.3, rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 2 * np.pi, n))
@@ -152,8 +153,13 @@ def scipy_comparison(n: int = 200, rev: str = BASELINE) -> None:
         two = ok & (sol.contacts >= 2)  # one contact leaves xi's rotation about it free
         scale = np.abs(sol.xi).max()
         diff = max(np.abs(xs[two] - sol.xi[two]).max(), np.abs(sol_old.xi - sol.xi).max()) / scale
+        big = kinematics(body, 0.5, 0.3, rng_big.uniform(0, 2 * np.pi, larger), rng_big.uniform(0, 2 * np.pi, larger))
+        big_law, big_w = contact_law(body, big), big.shape_velocity(1.0, 1.0)
+        b_old = cpu_best_of(lambda k=big, w=big_w, law=big_law: old.solve(k.r, w, law))
+        b_new = cpu_best_of(lambda k=big, w=big_w, law=big_law: solve(k.r, w, law))
         print(f"| {name} | {t_old * 1e3:.0f} ms | {t_new * 1e3:.1f} ms | {t_old / t_new:.1f}x | {t_lm * 1e3:.0f} ms | "
-              f"{t_lm / t_old:.0f}x | {t_lm / t_new:.0f}x | {ok.sum()}/{n} | {diff:.1e} |")
+              f"{t_lm / t_old:.0f}x | {t_lm / t_new:.0f}x | {ok.sum()}/{n} | {diff:.1e} | "
+              f"{b_old * 1e3:.0f} / {b_new * 1e3:.0f} ms | {t_lm / n * larger / b_new:.0f}x |")
 
 
 def map_timing(pythons: list[str], robot: str = "myriapod", grid: int = 21, jobs: int = 2, rounds: int = 1) -> None:
