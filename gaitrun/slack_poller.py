@@ -1,7 +1,8 @@
 """Readback (present.csv) and health polling in the slack between a run's ticks.
 
 The scheduler offers the time left before the next deadline to :meth:`SlackPoller.__call__`.
-A read is made only when it fits (1.5 x the typical cost of a successful read); one that does
+A read is made only when it fits (1.5 x the typical cost of a successful read: the median of the
+last five, so one slow read under load cannot defer every later one); one that does
 not fit waits for a tick with more slack (``reads_deferred``, reported once), except health
 polling, the hardware's safety check, which runs anyway once it is two intervals overdue.
 """
@@ -9,7 +10,9 @@ polling, the hardware's safety check, which runs anyway once it is two intervals
 from __future__ import annotations
 
 import math
+import statistics
 import time
+from collections import deque
 from typing import Callable
 
 import numpy as np
@@ -53,7 +56,7 @@ class SlackPoller:
         self._silent_since: dict[int, tuple[float, int]] = {}  # servo -> (first failed read, failed reads)
         self.ids = [j.id for j in robot.joints]
         self.readback_hz, self.health_hz = readback_hz, health_hz
-        self.read_cost = read_cost_s  # typical duration of a successful read (moving average)
+        self._costs = deque([read_cost_s] * 3, maxlen=5)  # recent successful reads' durations (seeded)
         self.read_errors = 0
         self.reads_deferred = 0
         self.t0: float | None = None
@@ -97,11 +100,17 @@ class SlackPoller:
             if not np.isnan(pose).all():
                 self.readback_reads += 1
 
+    @property
+    def read_cost(self) -> float:
+        """Typical duration of a successful read: the median of the last five (three seeded), so an
+        isolated slow read is ignored and three in a row are believed."""
+        return statistics.median(self._costs)
+
     def _timed(self, read: Callable[[], object]):
         """``read()``, keeping the typical cost of a successful read (timeouts are failures, not cost)."""
         t = self.clock()
         out = read()
-        self.read_cost = 0.8 * self.read_cost + 0.2 * (self.clock() - t)
+        self._costs.append(self.clock() - t)
         return out
 
     def read_pose(self, required: bool) -> np.ndarray:

@@ -366,6 +366,32 @@ def test_reads_wait_for_slack_but_health_is_never_starved(tmp_path):
     assert "a read takes 20.0 ms but only 8.0 ms are free" in events[0]["message"]
 
 
+def test_one_slow_read_does_not_defer_every_later_readback(tmp_path):
+    # Under load one read can take 60 ms; reads fit only while 1.5 x the typical cost fits the
+    # slack, so a typical cost taken as a moving average of that read (13.6 ms) deferred every
+    # later readback of the run (a 100 Hz run with 8 ms of slack made none): the median ignores it.
+    from gaitrun.display import RunState
+    from gaitrun.driver.runlog import RunLog
+    from gaitrun.slack_poller import SlackPoller
+
+    robot = load_robot("hexapod")
+    now, costs = [100.0], iter([0.060])
+
+    class Bus:
+        def read_positions(self, ids):
+            now[0] += next(costs, 0.001)  # the first read is slow, the rest take 1 ms
+            return {i: 512 for i in ids}
+
+    log = RunLog(tmp_path, robot.name, {})
+    poller = SlackPoller(Bus(), robot, log, RunState(), readback_hz=20.0, health_hz=0.0, clock=lambda: now[0])
+    poller.start()
+    for _ in range(200):  # 2 s of 100 Hz ticks with 8 ms of slack each
+        poller(0.008)
+        now[0] += 0.01
+    assert poller.read_cost == pytest.approx(0.001, abs=1e-9)  # the last five reads took 1 ms; the 60 ms one is gone
+    assert poller.readback_reads >= 38 and poller.reads_deferred == 0  # 20 Hz for 2 s (less the slow read's time)
+
+
 def test_meta_has_the_utc_time_of_the_first_gait_tick(tmp_path):
     from datetime import datetime, timedelta
 
