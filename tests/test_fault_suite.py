@@ -54,15 +54,23 @@ def virtual_bus(*faults: str):
             proc.wait()
 
 
-def torque_enable(port: str) -> dict[int, int | None]:
-    """Torque Enable of every servo, read with the raw SDK (None: no answer)."""
+def torque_enable(port: str, tries: int = 3) -> dict[int, int | None]:
+    """Torque Enable of every servo, read with the raw SDK (None: no answer in ``tries`` reads).
+
+    The value is what the tests assert; a read that gets no answer (a reply of the run's last
+    request still arriving, or the machine's load) is asked again rather than taken as the state.
+    """
     ph = PatientPort(port)
     assert ph.openPort() and ph.setBaudRate(1_000_000)
-    out = {}
+    out: dict[int, int | None] = {}
     try:
         for servo_id, protocol, _ in JOINTS:
-            value, result, _err = PacketHandler(protocol).read1ByteTxRx(ph, servo_id, 24)
-            out[servo_id] = value if result == COMM_SUCCESS else None
+            out[servo_id] = None
+            for _ in range(tries):
+                value, result, _err = PacketHandler(protocol).read1ByteTxRx(ph, servo_id, 24)
+                if result == COMM_SUCCESS:
+                    out[servo_id] = value
+                    break
     finally:
         ph.closePort()
     return out
