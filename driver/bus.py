@@ -917,19 +917,20 @@ class GoalWriter:
 
     def __call__(self, ticks) -> bool:
         """``ticks``: ints (a list, or an integer numpy array), one per servo of ``ids``."""
+        ok = True
+        for packet in self._packets(ticks):
+            ok = self.bus.send_packet(packet, "goal positions") and ok
+        return ok
+
+    def _packets(self, ticks):
+        """Each protocol's packet for ``ticks`` (ints, one per servo of ``ids``: a list or an integer
+        numpy array), clipped to the servos' limits (updated in place)."""
         if isinstance(ticks, np.ndarray):
             if ticks.shape != (len(self.ids),):
                 raise ValueError(f"expected {len(self.ids)} goal ticks (IDs {self.ids}), got shape {ticks.shape}")
             ticks = ticks.astype(np.int64).tolist()
         elif len(ticks) != len(self.ids):
             raise ValueError(f"expected {len(self.ids)} goal ticks (IDs {self.ids}), got {len(ticks)}")
-        ok = True
-        for packet in self._packets(ticks):
-            ok = self.bus.send_packet(packet, "goal positions") and ok
-        return ok
-
-    def _packets(self, ticks: Sequence[int]):
-        """Each protocol's packet for ``ticks``, clipped to the servos' limits (updated in place)."""
         for index, limits, packet in self.groups:
             values = ticks if index is None else [ticks[i] for i in index]
             yield packet.set([lo if v < lo else hi if v > hi else v for v, (lo, hi) in zip(values, limits)])
@@ -937,8 +938,6 @@ class GoalWriter:
     def frame(self, ticks: Sequence[int]) -> bytes:
         """The bytes one call with ``ticks`` sends (every protocol's packet, clipped the same way), to
         precompute a stream's goal writes: ``sender(frame)`` then sends exactly what ``writer(ticks)`` does."""
-        if len(ticks) != len(self.ids):
-            raise ValueError(f"expected {len(self.ids)} goal ticks (IDs {self.ids}), got {len(ticks)}")
         return b"".join(bytes(p) for p in self._packets(ticks))
 
     def sender(self) -> Callable[[bytes], bool]:
