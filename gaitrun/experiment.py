@@ -42,7 +42,7 @@ from gaitrun.preflight import check_gait, check_rates, stability_warning
 from gaitrun.ramp import ramp_duration, ramp_pose
 from gaitrun.robots import Robot
 from gaitrun.slack_poller import ServoLost, SlackPoller, joint_label
-from gaitrun.tick_recorder import TickRecorder
+from gaitrun.tick_recorder import BATCH, TickRecorder
 
 TWO_PI = 2 * math.pi
 # Attempts after a lost or corrupt reply while verifying and configuring (not timed): at 30 % lost
@@ -433,7 +433,7 @@ class Experiment:
         a batch at a time, while they fit (a quarter of a period is left for the next tick)."""
         until = self.clock() + budget - 0.25 / self.opt.rate_hz
         self.poller(budget)
-        if len(self.recorder.pending) >= 32 and self.clock() < until:
+        if len(self.recorder.pending) >= BATCH and self.clock() < until:
             self.recorder.write_pending(until, self.clock)
 
     def _write_pending_rows(self, log: RunLog) -> None:

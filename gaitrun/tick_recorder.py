@@ -28,6 +28,7 @@ from gaitrun.gaits.table import row_format
 ANGLE_DIGITS = 4  # 1e-4 deg, far below one tick (0.088 deg on the X series)
 TWO_PI = 2.0 * math.pi
 CHUNK = 16  # queued rows formatted per look at the clock
+BATCH = 2 * CHUNK  # queued rows worth a look at the slack (fewer wait for the next tick)
 
 
 def tick_columns(gait: Gait) -> list[str]:
