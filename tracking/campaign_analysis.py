@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
 from pathlib import Path
@@ -59,6 +60,24 @@ class CampaignReport:
     markdown: Path
     rows: list[dict] = field(default_factory=list)
     lines: list[str] = field(default_factory=list)  # what the command prints
+
+    def as_json(self) -> dict:
+        """Files written, the printed lines and the result rows, as plain JSON data."""
+        return {"results": str(self.results_csv), "figure": str(self.figure), "report": str(self.markdown),
+                "lines": list(self.lines), "rows": [{k: _json_value(v) for k, v in r.items()} for r in self.rows]}
+
+
+def _json_value(value):
+    """A result cell as JSON: numpy scalars as numbers, NaN as null, lists kept, anything else as text."""
+    if hasattr(value, "item"):
+        value = value.item()
+    if value is None or isinstance(value, (bool, int, str)):
+        return value
+    if isinstance(value, float):
+        return None if math.isnan(value) else value
+    if isinstance(value, (list, tuple)):
+        return [_json_value(v) for v in value]
+    return str(value)
 
 
 def _runs(folder: Path, rows: list[dict]) -> tuple[list[RunInfo], dict[int, dict], list[str]]:

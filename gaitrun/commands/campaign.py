@@ -7,7 +7,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -87,28 +86,13 @@ def run(args: argparse.Namespace, console: Console) -> int:
     with progress_bars("", quiet=args.json) as bar:
         report = analyze_campaign(Path(args.dir), Path(args.takes), out, options, progress=bar)
     if args.json:
-        rows = [{k: _json_value(v) for k, v in r.items()} for r in report.rows]
-        print(json.dumps({"results": str(report.results_csv), "figure": str(report.figure),
-                          "report": str(report.markdown), "lines": report.lines, "rows": rows}))
+        print(json.dumps(report.as_json()))
         return 0
     for line in report.lines:
         console.print(line, highlight=False, soft_wrap=True, markup=False)
     console.print(f"results: {report.results_csv}\nfigure: {report.figure}\nreport: {report.markdown}", markup=False,
                   highlight=False, soft_wrap=True)
     return 0
-
-
-def _json_value(value):
-    """A result cell as JSON: numpy scalars as numbers, NaN as null, lists kept, anything else as text."""
-    if hasattr(value, "item"):
-        value = value.item()
-    if value is None or isinstance(value, (bool, int, str)):
-        return value
-    if isinstance(value, float):
-        return None if math.isnan(value) else value
-    if isinstance(value, (list, tuple)):
-        return [_json_value(v) for v in value]
-    return str(value)
 
 
 # ---------------------------------------------------------------- campaign run
