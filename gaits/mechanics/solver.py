@@ -82,32 +82,41 @@ class _Problem:
             active |= (law.c_t > 0) | (law.c_n > 0)
             kmax = kmax + np.maximum(law.c_t, law.c_n)
         cnt = np.maximum(active.sum(axis=1), 1)
-        radius = np.sqrt((np.einsum("nki,nki->nk", r, r) * active).sum(1) / cnt)
+        radius = np.sqrt(((r[..., 0] ** 2 + r[..., 1] ** 2) * active).sum(1) / cnt)
         scale = kmax.sum(1)
         speed = np.sqrt(((w[..., 0] ** 2 + w[..., 1] ** 2) * active).sum(1) / cnt)
         n, k = active.shape
         kept = max(int(active.sum(axis=1).max(initial=0)), 1)
-        # forces on stance contacts only: a swing contact (every coefficient 0) adds exactly nothing,
-        # so each row keeps its active contacts first and the batch the widest row's count
-        order = np.argsort(~active, axis=1, kind="stable")[:, :kept] if kept < k else np.arange(k)[None, :]
-        flat = (order + k * np.arange(n)[:, None]).ravel()
-
-        def pick(a, *comps):
-            return np.broadcast_to(a, (n, k) + comps).reshape((n * k,) + comps)[flat].reshape((n, kept) + comps)
-
-        rr, ww, axis = pick(r, 2), pick(w, 2), pick(law.axis, 2)
-        kf, kb, kn = pick(law.k_forward), pick(law.k_backward), pick(law.k_n)
-        on = pick(active).astype(float)  # padding contacts: no axis, no coefficients, k_ref = 1 (so s > 0)
-        tx, ty, rx, ry = axis[..., 0] * on, axis[..., 1] * on, rr[..., 0] * on, rr[..., 1] * on
-        wx, wy = ww[..., 0], ww[..., 1]
+        columns = [r[..., 0], r[..., 1], w[..., 0], w[..., 1], law.axis[..., 0], law.axis[..., 1], law.k_forward,
+                   law.k_backward, law.k_n, active] + ([law.c_t, law.c_n] if box else [])
+        cols = np.zeros((len(columns), n * k + 1))  # the last entry: a padding contact (all zero)
+        for i, c in enumerate(columns):
+            cols[i, :-1].reshape(n, k)[...] = c
+        if kept < k:  # forces on stance contacts only: a swing contact (every coefficient 0) adds exactly
+            # nothing, so each row keeps its active contacts, in order, padded to the widest row's count
+            row, col = np.nonzero(active)
+            first = np.concatenate(([0], np.cumsum(active.sum(axis=1))[:-1]))
+            order = np.full(n * kept, n * k)
+            order[row * kept + np.arange(row.size) - first[row]] = row * k + col
+            cols = np.take(cols, order, axis=1)
+        else:
+            cols = cols[:, :-1]
+        rx, ry, wx, wy, ax, ay, kf, kb, kn, on, *c = cols.reshape(len(columns), n, kept)  # padding: k_ref = 1
         data = np.empty((21, n, kept))
-        planes = {TX: tx, TY: ty, TZ: rx * ty - ry * tx, NZ: rx * tx + ry * ty, WT: wx * tx + wy * ty,
-                  WN: wy * tx - wx * ty, KF2: kf * kf * on, KB2: kb * kb * on, KN2: kn * kn * on,
-                  REF2: np.where(on > 0, reference_coefficient(kf, kb, kn) ** 2, 1.0), MASK: on,
-                  CT: pick(law.c_t) * on if box else 0.0, CN: pick(law.c_n) * on if box else 0.0,
-                  RX: rx, RY: ry, RXX: rx * rx, RYY: ry * ry, RXY: rx * ry, TXX: tx * tx, TYY: ty * ty, TXY: tx * ty}
-        for i, plane in planes.items():
-            data[i] = plane
+        tx, ty = np.multiply(ax, on, out=data[TX]), np.multiply(ay, on, out=data[TY])
+        rx, ry = np.multiply(rx, on, out=data[RX]), np.multiply(ry, on, out=data[RY])
+        np.subtract(rx * ty, ry * tx, out=data[TZ])
+        np.add(rx * tx, ry * ty, out=data[NZ])
+        np.add(wx * tx, wy * ty, out=data[WT])
+        np.subtract(wy * tx, wx * ty, out=data[WN])
+        np.multiply(kf * kf, on, out=data[KF2])
+        np.multiply(kb * kb, on, out=data[KB2])
+        np.multiply(kn * kn, on, out=data[KN2])
+        data[REF2] = np.where(on > 0, reference_coefficient(kf, kb, kn) ** 2, 1.0)
+        data[MASK] = on
+        data[CT], data[CN] = (c[0] * on, c[1] * on) if box else (0.0, 0.0)
+        for i, (a, b) in {RXX: (rx, rx), RYY: (ry, ry), RXY: (rx, ry), TXX: (tx, tx), TYY: (ty, ty), TXY: (tx, ty)}.items():
+            np.multiply(a, b, out=data[i])
         return cls(data, box, bool(np.array_equal(law.k_forward, law.k_backward)), np.maximum(radius, 1e-9),
                    np.maximum(scale, 1e-300), speed, active.sum(axis=1))
 
@@ -121,10 +130,10 @@ class _Problem:
         return (x.reshape(-1, x.shape[-1]) @ self.ones).reshape(x.shape[:-1])
 
     def axial_velocity(self, xi):
-        """(v_t, v_n) of every contact, (n, K) each."""
-        d, x = self.data, xi.T[:, :, None]
-        return (d[TX] * x[0] + d[TY] * x[1] + d[TZ] * x[2] + d[WT],
-                d[TX] * x[1] - d[TY] * x[0] + d[NZ] * x[2] + d[WN])
+        """(v_t, v_n) of every contact, (..., n, K) each, for xi (..., n, 3)."""
+        d, x0, x1, x2 = self.data, xi[..., 0, None], xi[..., 1, None], xi[..., 2, None]
+        return (d[TX] * x0 + d[TY] * x1 + d[TZ] * x2 + d[WT],
+                d[TX] * x1 - d[TY] * x0 + d[NZ] * x2 + d[WN])
 
     def _law(self, xi, eps, **how):
         d = self.data
@@ -205,44 +214,49 @@ def _newton(p: _Problem, xi, eps, tol, max_iter):
     -J is the (positive definite) Hessian of the dissipation, so the Newton step descends it;
     steps are capped at the shape-change speed and halved until the dissipation decreases
     (Armijo). Rows that cannot decrease it are left as they are (and reported unconverged).
-    Finished rows are frozen; the working set is compacted when half of it has finished.
+    Finished rows are frozen: the state of the rows being iterated (the working set) is kept apart,
+    compacted when at most half of it is still iterating, and written back to xi, res then and at the end.
     """
     g, jac, obj = p.evaluate(xi, eps)
     res = p.merit(g)
-    stuck = np.zeros(res.shape, dtype=bool)
-    work, sub = np.arange(res.size), p  # rows being iterated and their sub-problem
+    work, sub, e = np.arange(res.size), p, eps
+    x, o, r = xi.copy(), obj, res.copy()
+    live = r > tol  # rows of the working set still iterating
     it = 0
     for it in range(1, max_iter + 1):
-        todo = (res[work] > tol) & ~stuck[work]
-        n_todo = int(todo.sum())
-        if n_todo == 0:
+        n_live = int(np.count_nonzero(live))
+        if n_live == 0:
             it -= 1
             break
-        if n_todo <= COMPACT * work.size:
-            sub, work, todo = sub.rows(todo), work[todo], np.ones(n_todo, dtype=bool)
-        e, x0, g0, o0, r0 = eps[work], xi[work], g[work], obj[work], res[work]
-        neg = -jac[work]
-        step = linalg.solve(neg, g0, 1e-12 * np.abs(linalg.trace(neg)) + 1e-300)
+        if n_live <= COMPACT * work.size:
+            xi[work], res[work] = x, r
+            sub, work, e = sub.rows(live), work[live], e[live]
+            x, g, jac, o, r = x[live], g[live], jac[live], o[live], r[live]
+            live = np.ones(n_live, dtype=bool)
+        neg = -jac
+        step = linalg.solve(neg, g, 1e-12 * np.abs(linalg.trace(neg)) + 1e-300)
         size = np.maximum(np.hypot(step[:, 0], step[:, 1]), np.abs(step[:, 2]) * sub.radius)
         cap = STEP_CAP * np.maximum(sub.speed, 1e-300)
         step *= np.minimum(1.0, cap / np.maximum(size, 1e-300))[:, None]
-        slope = -np.einsum("ni,ni->n", g0, step)  # directional derivative of the dissipation (< 0)
-        trial = x0 + step
+        slope = -np.einsum("ni,ni->n", g, step)  # directional derivative of the dissipation (< 0)
+        trial = x + step
         g_new, jac_new, o_new = sub.evaluate(trial, e)
-        res_new = sub.merit(g_new)
+        r_new = sub.merit(g_new)
         # A full step is taken if it satisfies Armijo or clearly shrinks the balance residual
         # (near the minimum the dissipation stops resolving changes: rounding).
-        redo = np.flatnonzero(todo & (o_new > o0 + 1e-4 * slope) & ~(res_new < 0.5 * r0))
+        redo = np.flatnonzero(live & (o_new > o + 1e-4 * slope) & ~(r_new < 0.5 * r))
         if redo.size:
             part = sub.rows(redo)
-            tr = x0[redo] + _backtrack(part, x0[redo], step[redo], o0[redo], slope[redo], e[redo])[:, None] * step[redo]
+            tr = x[redo] + _backtrack(part, x[redo], step[redo], o[redo], slope[redo], e[redo])[:, None] * step[redo]
             g_r, j_r, o_r = part.evaluate(tr, e[redo])
-            trial[redo], o_new[redo], g_new[redo], jac_new[redo], res_new[redo] = tr, o_r, g_r, j_r, part.merit(g_r)
-        keep = todo & ((o_new <= o0) | (res_new < r0))
-        stuck[work[todo & ~keep]] = True
-        ok = work[keep]
-        xi[ok], obj[ok] = trial[keep], o_new[keep]
-        g[ok], jac[ok], res[ok] = g_new[keep], jac_new[keep], res_new[keep]
+            trial[redo], o_new[redo], g_new[redo], jac_new[redo], r_new[redo] = tr, o_r, g_r, j_r, part.merit(g_r)
+        keep = live & ((o_new <= o) | (r_new < r))  # the others cannot decrease it: stuck
+        if keep.all():
+            x, g, jac, o, r = trial, g_new, jac_new, o_new, r_new
+        else:
+            x[keep], g[keep], jac[keep], o[keep], r[keep] = trial[keep], g_new[keep], jac_new[keep], o_new[keep], r_new[keep]
+        live = keep & (r > tol)
+    xi[work], res[work] = x, r
     return xi, res, it
 
 
@@ -250,21 +264,19 @@ def _backtrack(p: _Problem, x, step, o0, slope, eps, halvings=30, batch=3):
     """The largest t in 1/2, 1/4, ... (at most ``halvings``; then the last) at which the dissipation
     satisfies Armijo: P(x + t step) <= P(x) + 1e-4 t slope, P(x) = o0, slope = dP/dt at t = 0.
     ``batch`` successive halvings are tried in one evaluation."""
-    t, back, cur = np.ones(x.shape[0]), np.arange(x.shape[0]), p.rows(slice(None), jacobian=False)
+    t, back, cur = np.ones(x.shape[0]), np.arange(x.shape[0]), p
     done = 0
     while back.size and done < halvings:
         levels = min(batch, halvings - done)
-        frac = 0.5 ** (done + 1 + np.arange(levels))  # (L,)
-        tt = np.repeat(frac[None, :], back.size, axis=0)  # (b, L)
-        trial = x[back, None, :] + tt[..., None] * step[back, None, :]
-        o = cur.rows(np.repeat(np.arange(back.size), levels)).objective(trial.reshape(-1, 3),
-                                                                          np.repeat(eps[back], levels))
-        good = o.reshape(-1, levels) <= (o0[back, None] + 1e-4 * tt * slope[back, None])
-        first = np.where(good.any(axis=1), np.argmax(good, axis=1), levels - 1)
-        t[back] = frac[first]
+        frac = 0.5 ** (done + 1 + np.arange(levels))[:, None]  # (L, 1)
+        o = cur.objective(x[back] + frac[..., None] * step[back], eps[back])  # (L, b)
+        good = o <= o0[back] + 1e-4 * frac * slope[back]
+        found = good.any(axis=0)
+        t[back] = frac[np.where(found, np.argmax(good, axis=0), levels - 1), 0]
         done += levels
-        bad = ~good.any(axis=1)
-        back, cur = back[bad], cur.rows(bad)
+        back = back[~found]
+        if back.size:
+            cur = p.rows(back, jacobian=False)
     return t
 
 
