@@ -33,6 +33,7 @@ STAGE_ITER = 12  # at most this many Newton iterations per continuation stage (a
 PASS_ITER = 15  # Newton iterations at the final eps before stalled rows get the reweighted fallback
 STEP_CAP = 1.0  # Newton steps at most this many times the RMS shape-change speed
 WARM_ITER = 25  # Newton iterations from a given start before its unconverged rows restart viscous
+ROUNDING = 1e-12  # relative change of the dissipation that is rounding, not descent
 COMPACT = 0.5  # the working set of rows is compacted when at most this fraction of it is still iterating
 
 
@@ -242,9 +243,12 @@ def _newton(p: _Problem, xi, eps, tol, max_iter):
         trial = x + step
         g_new, jac_new, o_new = sub.evaluate(trial, e)
         r_new = sub.merit(g_new)
-        # A full step is taken if it satisfies Armijo or clearly shrinks the balance residual
-        # (near the minimum the dissipation stops resolving changes: rounding).
-        redo = np.flatnonzero(live & (o_new > o + 1e-4 * slope) & ~(r_new < 0.5 * r))
+        # A full step is taken if it satisfies Armijo, or if it clearly shrinks the balance residual
+        # while the dissipation stays within rounding of where it was (near the minimum the
+        # dissipation stops resolving changes). Without that bound, a step down the dissipation and a
+        # step back up it that halves the residual are both taken: a 2-cycle.
+        shrinks = (r_new < 0.5 * r) & (o_new <= o + ROUNDING * np.abs(o))
+        redo = np.flatnonzero(live & (o_new > o + 1e-4 * slope) & ~shrinks)
         if redo.size:
             part = sub.rows(redo)
             tr = x[redo] + _backtrack(part, x[redo], step[redo], o[redo], slope[redo], e[redo])[:, None] * step[redo]
@@ -334,9 +338,11 @@ def _balance(p: _Problem, xi, stages, eps_rel, tol, method, irls_iter, newton_it
             xi, res, it = _newton(p, xi, eps, stol, min(newton_iter, STAGE_ITER))
         else:
             xi, res, it = _newton(p, xi, eps, stol, min(newton_iter, PASS_ITER) if fallback else newton_iter)
-            if fallback and (res > stol).any():  # stalled rows: reweighted iterations, then Newton again
-                xi, res, n_it = _reweighted(p, xi, eps, stol, irls_iter)
-                xi, res, m_it = _newton(p, xi, eps, stol, newton_iter)
+            stalled = np.flatnonzero(res > stol)
+            if fallback and stalled.size:  # reweighted iterations, then Newton again, on those rows only
+                sub = p.rows(stalled)
+                x, r, n_it = _reweighted(sub, xi[stalled], eps[stalled], stol, irls_iter)
+                xi[stalled], res[stalled], m_it = _newton(sub, x, eps[stalled], stol, newton_iter)
                 it += n_it + m_it
     return xi, res, it
 
