@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.optimize import root
 
-from gaitrun.gaits.mechanics.ground import ContactLaw, dissipation, force_components, rft_alpha
+from gaitrun.gaits.mechanics.ground import ContactLaw, contact_law, dissipation, force_components, rft_alpha
 from gaitrun.gaits.mechanics.solver import solve
 from gaitrun.robots import load_robot
 
@@ -223,3 +223,45 @@ def test_every_ground_model_has_a_law_reading_only_its_declared_parameters():
         body = dataclasses.replace(body, ground_params=Recording(body.ground_params))
         contact_law(body, kinematics(body, 0.5, 0.3, np.zeros(2), np.zeros(2)))
         assert Recording.read == set(model.params), name
+
+
+@pytest.mark.parametrize("name", ["hexapod", "myriapod", "quadruped", "sidewinder"])
+def test_newton_never_climbs_the_dissipation(name):
+    """Each Newton iteration either descends the (convex) total dissipation or, near the minimum,
+    stays within rounding of it: a step down and a step back up, each accepted on its own terms,
+    would be a 2-cycle that never converges. Checked iteration by iteration from the warm-up's end."""
+    from gaitrun.gaits.mechanics.kinematics import Body, kinematics
+    from gaitrun.gaits.mechanics.solver import _newton, _Problem
+
+    rng = np.random.default_rng(1)
+    body = Body.from_robot(load_robot(name))
+    kin = kinematics(body, 0.5, 0.3, rng.uniform(0, 2 * np.pi, 200), rng.uniform(0, 2 * np.pi, 200))
+    ground = contact_law(body, kin)
+    p = _Problem.build(kin.r, kin.shape_velocity(1.0, 1.0), ground)
+    speed = np.where(p.speed > 0, p.speed, 1.0)
+    x, _, _ = _newton(p, p.viscous(), 1e-2 * speed, 1e-6, 12)
+    eps = 1e-3 * speed
+    o = p.objective(x, eps)
+    for _ in range(30):
+        x, res, _ = _newton(p, x.copy(), eps, 1e-9, 1)
+        o_new = p.objective(x, eps)
+        assert (o_new <= o + 1e-12 * np.abs(o)).all()
+        o = o_new
+    assert (res <= 1e-9).all()  # and 30 iterations from the warm-up's end are enough for every shape
+
+
+def test_a_two_contact_pivot_converges_without_the_fallback():
+    """Hexapod, two stance feet, one sliding and one nearly stuck (the pivot): from the warm-up's end
+    Newton alone converges (it once oscillated between two points, each step accepted, for ever)."""
+    from gaitrun.gaits.mechanics.kinematics import Body, kinematics
+    from gaitrun.gaits.mechanics.solver import PASS_ITER, _newton, _Problem
+
+    rng = np.random.default_rng(1)
+    pc, pb = rng.uniform(0, 2 * np.pi, 200), rng.uniform(0, 2 * np.pi, 200)
+    body = Body.from_robot(load_robot("hexapod"))
+    kin = kinematics(body, 0.5, 0.3, pc[164:165], pb[164:165])
+    p = _Problem.build(kin.r, kin.shape_velocity(1.0, 1.0), contact_law(body, kin))
+    assert p.contacts[0] == 2
+    x, _, _ = _newton(p, p.viscous(), 1e-2 * p.speed, 1e-6, 12)
+    _, res, iterations = _newton(p, x, 1e-3 * p.speed, 1e-9, PASS_ITER)
+    assert res[0] <= 1e-9 and iterations < PASS_ITER
