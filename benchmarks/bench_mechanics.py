@@ -42,17 +42,19 @@ from gaitrun.robots import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 NAMES = ("quadruped", "hexapod", "myriapod", "sidewinder")
+FEW = 4  # shapes of the batch that show the solver's fixed cost
 BASELINE = "1d309ab"  # main before issue 15's model work (the solver of 7666d68)
 
 
-def cpu_best_of(fn, repeat=3):
-    """Best process CPU time of ``repeat`` calls (other processes' load does not count)."""
-    times = []
+def cpu_best_of_each(fns, repeat=3):
+    """Best process CPU time of each of ``fns``, called in rounds (one call of each per round)."""
+    best = [float("inf")] * len(fns)
     for _ in range(repeat):
-        t = time.process_time()
-        fn()
-        times.append(time.process_time() - t)
-    return min(times)
+        for k, fn in enumerate(fns):
+            t = time.process_time()
+            fn()
+            best[k] = min(best[k], time.process_time() - t)
+    return best
 
 
 def best_of(fn, repeat=5):
@@ -125,41 +127,52 @@ def scipy_comparison(n: int = 200, rev: str = BASELINE, larger: int = 2304) -> N
     old = previous_solver(rev)
     print(f"\n### Batched solver, previous ({rev}) and current, vs per-shape scipy.optimize.root ({n} shapes each)\n")
     print("The same shapes, eps and start (the viscous solution); scipy solves the plain per-shape balance "
-          "(``ground.force_components``, analytic Jacobian). Times are process CPU, best of 3. The last columns: "
-          f"a batch of {larger} shapes (the map's scan), against scipy's per-shape time from the {n}.\n")
+          "(``ground.force_components``, analytic Jacobian). Times are process CPU, best of 3 rounds (each round "
+          "one call of each solver, so drift of the machine's speed reaches all alike). The last columns: "
+          f"a batch of {larger} shapes (the map's scan), against scipy's per-shape time from the {n}; the current "
+          f"solver on the first {FEW} shapes alone (its fixed cost: iterations at any batch size), beside the "
+          f"time that 50x scipy allows the {n}.\n")
     print("| robot | previous | current | speed-up | scipy lm | scipy / previous | scipy / current | lm converged | "
-          f"max abs diff xi / max abs xi (lm, previous) | {larger}: previous / current | scipy / current |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          f"max abs diff xi / max abs xi (lm, previous) | {larger}: previous / current | scipy / current | "
+          f"current, first {FEW} shapes alone | scipy lm / 50 |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     rng, rng_big = np.random.default_rng(1), np.random.default_rng(2)
     for name in ("hexapod", "myriapod", "quadruped"):
         body = Body.from_robot(load_robot(name))
-        kin = kinematics(body, 0.5, 0.3, rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 2 * np.pi, n))
+        pc, pb = rng.uniform(0, 2 * np.pi, n), rng.uniform(0, 2 * np.pi, n)
+        kin = kinematics(body, 0.5, 0.3, pc, pb)
         law = contact_law(body, kin)
         w = kin.shape_velocity(1.0, 1.0)
-        t_old = cpu_best_of(lambda kin=kin, w=w, law=law: old.solve(kin.r, w, law))
-        t_new = cpu_best_of(lambda kin=kin, w=w, law=law: solve(kin.r, w, law))
-        sol, sol_old = solve(kin.r, w, law), old.solve(kin.r, w, law)
         p = _Problem.build(kin.r, w, law)
         eps = 1e-3 * np.where(p.speed > 0, p.speed, 1.0)
         start = p.viscous()
         xs, ok = np.zeros((n, 3)), np.zeros(n, dtype=bool)
-        t0 = time.process_time()
-        for i in range(n):
-            f = plain_balance(kin.r, w, law, i, eps[i])
-            res = root(f, start[i], jac=True, method="lm", options={"xtol": 1e-13, "ftol": 1e-15})
-            xs[i] = res.x
-            ok[i] = np.abs(f(res.x)[0]).max() < 1e-8 * p.scale[i]
-        t_lm = time.process_time() - t0
+
+        def per_shape(kin=kin, w=w, law=law, eps=eps, start=start, xs=xs, ok=ok, scale=p.scale):
+            for i in range(n):
+                f = plain_balance(kin.r, w, law, i, eps[i])
+                res = root(f, start[i], jac=True, method="lm", options={"xtol": 1e-13, "ftol": 1e-15})
+                xs[i] = res.x
+                ok[i] = np.abs(f(res.x)[0]).max() < 1e-8 * scale[i]
+
+        # rounds of (previous, current, scipy), so that the machine's drift reaches all three alike
+        few_kin = kinematics(body, 0.5, 0.3, pc[:FEW], pb[:FEW])
+        few = (few_kin.r, few_kin.shape_velocity(1.0, 1.0), contact_law(body, few_kin))
+        t_old, t_new, t_lm, t_few = cpu_best_of_each([lambda kin=kin, w=w, law=law: old.solve(kin.r, w, law),
+                                                      lambda kin=kin, w=w, law=law: solve(kin.r, w, law), per_shape,
+                                                      lambda few=few: solve(*few)])
+        sol, sol_old = solve(kin.r, w, law), old.solve(kin.r, w, law)
         two = ok & (sol.contacts >= 2)  # one contact leaves xi's rotation about it free
         scale = np.abs(sol.xi).max()
         diff = max(np.abs(xs[two] - sol.xi[two]).max(), np.abs(sol_old.xi - sol.xi).max()) / scale
         big = kinematics(body, 0.5, 0.3, rng_big.uniform(0, 2 * np.pi, larger), rng_big.uniform(0, 2 * np.pi, larger))
         big_law, big_w = contact_law(body, big), big.shape_velocity(1.0, 1.0)
-        b_old = cpu_best_of(lambda k=big, w=big_w, law=big_law: old.solve(k.r, w, law))
-        b_new = cpu_best_of(lambda k=big, w=big_w, law=big_law: solve(k.r, w, law))
+        b_old, b_new = cpu_best_of_each([lambda k=big, w=big_w, law=big_law: old.solve(k.r, w, law),
+                                         lambda k=big, w=big_w, law=big_law: solve(k.r, w, law)])
         print(f"| {name} | {t_old * 1e3:.0f} ms | {t_new * 1e3:.1f} ms | {t_old / t_new:.1f}x | {t_lm * 1e3:.0f} ms | "
               f"{t_lm / t_old:.0f}x | {t_lm / t_new:.0f}x | {ok.sum()}/{n} | {diff:.1e} | "
-              f"{b_old * 1e3:.0f} / {b_new * 1e3:.0f} ms | {t_lm / n * larger / b_new:.0f}x |")
+              f"{b_old * 1e3:.0f} / {b_new * 1e3:.0f} ms | {t_lm / n * larger / b_new:.0f}x | {t_few * 1e3:.1f} ms | "
+              f"{t_lm / 50 * 1e3:.1f} ms |")
 
 
 def map_timing(pythons: list[str], robot: str = "myriapod", grid: int = 21, jobs: int = 2, rounds: int = 1) -> None:
