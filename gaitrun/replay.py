@@ -1,10 +1,12 @@
 """Replaying a run: its recorded gait stage (``ticks.csv``) streamed again through the runner,
 so a replay has the runner's verify, ramps, limit clipping, health polling, torque-off on every
 exit and its own run log. Tick k of the replay sends the recorded row whose time is nearest
-to the replay's t (the same rate gives the same rows, in order)."""
+to the replay's t (the same rate gives the same rows, in order). As for a gait, every goal write
+is built before the stream: a tick looks its row up and sends that row's bytes with one write."""
 
 from __future__ import annotations
 
+import bisect
 import csv
 import json
 from pathlib import Path
@@ -39,6 +41,7 @@ class Recording:
         if not gait_rows:
             raise GaitrunError(f"{self.run_dir}/ticks.csv has no gait rows to replay")
         self.t = np.array([float(r[col["t"]]) for r in gait_rows])
+        self._mids = ((self.t[1:] + self.t[:-1]) / 2).tolist()  # row k is nearest between mids k-1 and k
         self.phase = np.array([float(r[col["phase_c"]]) for r in gait_rows])
         self.table = np.array([[float(r[col[n]]) for n in self.joint_names] for r in gait_rows])
         self.contact_table = np.array([[r[col[f"contact.{leg}"]] == "1" for leg in self.leg_names] for r in gait_rows])
@@ -58,10 +61,8 @@ class Recording:
         return {**self.meta.get("gait", {}), "replay_of": str(self.run_dir.resolve())}
 
     def row_at(self, t: float) -> int:
-        k = int(np.searchsorted(self.t, t))
-        if k >= len(self.t):
-            return len(self.t) - 1
-        return k if k == 0 or self.t[k] - t < t - self.t[k - 1] else k - 1
+        """The recorded row nearest in time to ``t`` (the earlier one of two equally near)."""
+        return bisect.bisect_left(self._mids, t)
 
     def _rows_of_phase(self, phase_c) -> np.ndarray:
         """For each phase, the recorded row nearest it on the circle."""
@@ -100,9 +101,28 @@ class Replay(Experiment):
         check_rates(self.robot, port, self.opt.rate_hz, self.opt.readback_hz)
         return []
 
-    def _gait_tick(self, t: float) -> None:
+    def _prepare_gait_writes(self) -> None:
+        """Every recorded row as the tick sends and logs it, built before the stream: the angles
+        clipped to the joint limits (what :meth:`_send` does each tick), their ticks, and the bytes
+        of that goal write (``GoalWriter.frame``: the writer's own packets, clipped to the servos' limits)."""
         rec: Recording = self.gait
-        k = rec.row_at(t)
-        self._last_phase = float(rec.phase[k])
-        self._send(t, "gait", self._last_phase, rec.table[k], rec.contact_table[k])
-        self.display.state.cycles_done = min(rec.freq_hz * t, self.opt.cycles)
+        angles = np.clip(rec.table, self.lo, self.hi)
+        self._frames = [self.writer.frame(rec.angles_to_ticks(a)) for a in angles]
+        self._rows = list(zip(rec.phase.tolist(), angles.tolist(), rec.contact_table.astype(int).tolist()))
+        self._send_frame = self.writer.sender()
+
+    def _gait_tick(self, t: float) -> None:
+        """The recorded row nearest in time: its precomputed goal write with one write, its ticks.csv
+        row (time, the row's phase, angles as sent, contacts), the display now and then."""
+        k = self.gait.row_at(t)
+        ok = self._send_frame(self._frames[k])
+        phase_c, angles, contacts = self._rows[k]
+        self._last_phase = phase_c
+        self.current = angles
+        if not ok:
+            self.bus_errors += 1
+        self.recorder.record(t, "gait", phase_c, angles, contacts, ok)
+        st = self.display.state
+        st.ticks += 1
+        if st.ticks % self._display_every == 0:
+            self._gait_display(t)

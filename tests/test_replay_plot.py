@@ -75,3 +75,23 @@ def test_plot_writes_a_figure_and_its_numbers_hold(recorded, tmp_path):
     assert np.max(np.abs(err)) < 10  # the virtual servos follow at their speed: a few degrees at most
     lt, late = lateness_ms(run["ticks"], 50.0)
     assert len(lt) == len(rows(recorded)) and np.all(late > -10) and np.all(late < 10)  # within half a tick
+
+
+def test_replay_looks_up_the_recorded_row_nearest_in_time(recorded):
+    """Recording.row_at: the row nearest to t, the earlier of two equally near, the first before the
+    recording and the last after it (what each replay tick sends)."""
+    from gaitrun.replay import Recording
+    from gaitrun.robots import load_robot
+
+    rec = Recording(recorded, load_robot("hexapod"))
+    t = rec.t
+    assert rec.row_at(t[0] - 1.0) == 0 and rec.row_at(t[-1] + 1.0) == len(t) - 1
+    for k in (0, 3, len(t) - 2):
+        mid = (t[k] + t[k + 1]) / 2
+        assert rec.row_at(t[k]) == k and rec.row_at(t[k + 1]) == k + 1
+        assert rec.row_at(mid) == k and rec.row_at(np.nextafter(mid, np.inf)) == k + 1
+    rng = np.random.default_rng(0)
+    for x in rng.uniform(t[0] - 0.1, t[-1] + 0.1, 200):
+        gap = np.abs(t - x)
+        assert rec.row_at(x) == int(np.flatnonzero(gap == gap.min())[0])
+
