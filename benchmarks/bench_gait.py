@@ -1,11 +1,15 @@
-"""Cost of computing every setpoint for one scheduler tick: hot loop and as the runner calls it.
+"""Cost of one pose of the gait: the formulas against the per-cycle table, in a hot loop and
+called once per period after a sleep.
 
-The hot loop calls the same function back to back (timeit). "As called" is what the runner
-pays: one call per period after a sleep (600 Hz here), measured with this thread's CPU clock,
-so other processes on the machine do not count (their cache traffic does: that is the point).
-`Gait.pose` evaluates the formulas (eqs. 2-4); `CycleTable.setpoint` interpolates the per-cycle
-table and computes contacts exactly (angles, ticks and contacts: everything the tick needs).
-Both are measured in alternation in the same run.
+The hot loop calls the same function back to back (timeit). "As called" is one call per period
+after a sleep (600 Hz here), measured with this thread's CPU clock, so other processes on the
+machine do not count (their cache traffic does: that is the point). `Gait.pose` evaluates the
+formulas (eqs. 2-4); `CycleTable.setpoint` interpolates the per-cycle table and computes contacts
+exactly (angles, ticks and contacts). Both are measured in alternation in the same run.
+
+The runner's gait tick no longer computes a pose: it sends a goal write precomputed from the
+table's pieces (`CycleTable.tick_pieces`), and its ticks.csv rows come from
+`CycleTable.setpoints` in the slack; `bench_tick.py` measures that tick as the scheduler calls it.
 
 Run: python benchmarks/bench_gait.py [--calls 3000] [--rate 600]
 """
