@@ -77,11 +77,14 @@ def torque_enable(port: str, tries: int = 3) -> dict[int, int | None]:
 
 
 class Runner:
-    """One ``gaitrun quadruped … --port PATH`` subprocess and its run folder."""
+    """One ``gaitrun quadruped … --port PATH`` subprocess (or, with ``replay``, ``gaitrun replay
+    RUN_DIR --port PATH``) and its run folder."""
 
-    def __init__(self, port: str, log_dir: Path, *args: str, yes: bool = True, stdin=None):
+    def __init__(self, port: str, log_dir: Path, *args: str, yes: bool = True, stdin=None,
+                 replay: Path | None = None):
         self.log_dir = log_dir
-        cmd = [sys.executable, "-m", "gaitrun", ROBOT, *GAIT, "--port", port, "--log-dir", str(log_dir),
+        what = [ROBOT, *GAIT] if replay is None else ["replay", str(replay)]
+        cmd = [sys.executable, "-m", "gaitrun", *what, "--port", port, "--log-dir", str(log_dir),
                "--quiet", *(["--yes"] if yes else []), *args]
         self.proc = subprocess.Popen(cmd, stdin=stdin if stdin is not None else subprocess.DEVNULL,
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -169,6 +172,25 @@ def test_completed_run_ends_with_torque_verified_off(tmp_path):
 
 
 # ---- signals at each stage -----------------------------------------------------------------------
+def test_interrupted_replay_ends_like_an_interrupted_run(tmp_path):
+    """`gaitrun replay` shares the run's ending: Ctrl-C while streaming ramps out, turns torque off,
+    exits 130 and says "interrupted" (it once said "error: interrupted" and exited 1)."""
+    with virtual_bus() as port:
+        recorded = Runner(port, tmp_path / "runs", "--cycles", "3", "--rate", "50")
+        code, _, err = recorded.finish()
+        assert code == 0, err
+        run = Runner(port, tmp_path / "replays", replay=recorded.run_dir)
+        run.wait_for("stage", "gait")
+        run.signal(signal.SIGINT)
+        code, out, err = run.finish()
+        meta, events = check_logs(run)
+        assert code == 130, err
+        assert meta["stop_reason"] == "interrupted" and meta["gait"]["replay_of"] == str(recorded.run_dir.resolve())
+        assert err.strip().startswith("interrupted:") and str(run.run_dir) in err
+        assert "ramp_out" in [e["message"] for e in events if e["kind"] == "stage"]
+        assert torque_enable(port) == {i: 0 for i, _, _ in JOINTS}
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT])
 def test_signal_while_streaming_ramps_out_and_turns_torque_off(tmp_path, sig):
     with virtual_bus() as port:

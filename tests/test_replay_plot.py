@@ -47,7 +47,8 @@ def test_replay_reproduces_the_commanded_angles(recorded, tmp_path, capsys):
     stages = [r["stage"] for r in csv.DictReader(open(replay_dir / "ticks.csv"))]
     assert stages[0] == "ramp_in" and stages[-1] == "ramp_out"
     said = capsys.readouterr().out
-    assert said.strip() == f"completed: log {replay_dir}"  # --quiet keeps the line with the log path
+    (line,) = said.strip().splitlines()  # --quiet keeps the run's final line, with the log path
+    assert line.startswith("completed: ") and " ticks, " in line and line.endswith(f"; log {replay_dir}")
 
 
 def test_replay_json_names_its_log(recorded, tmp_path, capsys):

@@ -8,7 +8,6 @@ import json
 from pathlib import Path
 
 from rich.console import Console
-from rich.markup import escape
 
 from gaitrun import bench
 from gaitrun.errors import GaitrunError
@@ -34,6 +33,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     from gaitrun.experiment import RunOptions
     from gaitrun.replay import Recording, Replay
     from gaitrun.robots import load_robot
+    from gaitrun.run_report import report, run_held
 
     try:
         meta = json.loads((args.run_dir / "meta.json").read_text())
@@ -56,14 +56,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
         if not (args.quiet or args.json):
             console.print(f"replaying {args.run_dir} on {robot.name}: {len(rec.t)} gait ticks at {rec.rate_hz:g} Hz "
                           f"({rec.cycles} cycles at {rec.freq_hz:g} Hz) on {port}", highlight=False, markup=False)
-        result = Replay(robot, rec, options, console, confirm=confirm).run(port)
-    if args.json:
-        print(json.dumps({"stop_reason": result.stop_reason, "exit_code": result.exit_code,
-                          "log": str(result.log_path), "ticks": result.stats}))
-        return result.exit_code
-    if result.exit_code == 0:  # also with --quiet: the one line that says where the log is
-        console.print(f"[green]{result.stop_reason}:[/] log {escape(str(result.log_path))}", highlight=False,
-                      soft_wrap=True)
-    else:
-        raise GaitrunError(f"{result.stop_reason.removeprefix('error: ')} (log {result.log_path})")
-    return 0
+        result, held = run_held(Replay(robot, rec, options, console, confirm=confirm), port)
+    try:
+        return report(result, args, console, {j.id: j.name for j in robot.joints})
+    finally:
+        held.release()

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
-import signal
 import sys
 from pathlib import Path
 
@@ -15,10 +13,11 @@ from rich.prompt import Confirm
 from gaitrun.commands.virtual_bus import add_fault_arguments, faults_for, faults_from_args
 from gaitrun.driver.realtime import DEFAULT_PRIORITY, realtime
 from gaitrun.errors import GaitrunError
-from gaitrun.experiment import STOP_SIGNALS, Experiment, RunOptions
-from gaitrun.messages import print_line, say, warning
+from gaitrun.experiment import Experiment, RunOptions
+from gaitrun.messages import say, warning
 from gaitrun.options import add_gait_arguments, gait_from_args
 from gaitrun.paths import writable_folder
+from gaitrun.run_report import report, run_held
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -120,44 +119,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
             say(console, f"{robot.name}: D={gait.D:g} phi={gait.phi:g} body={gait.coordination.mode.shown} "
                          f"phi_0={gait.phase_offset:+.3f} rad, {args.cycles} cycles at {gait.freq_hz:g} Hz, "
                          f"{args.rate:g} Hz setpoints on {port}{' (virtual bus)' if args.dry_run else ''}")
-        # Experiment.run handles stop signals itself and restores these afterwards: ignoring them
-        # around it means a late Ctrl-C (after the torque-off) cannot kill the report and exit code
-        previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in STOP_SIGNALS}
-        try:
-            result = Experiment(robot, gait, options, console, confirm=confirm).run(port)
-        except BaseException:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-            raise
+        result, held = run_held(Experiment(robot, gait, options, console, confirm=confirm), port)
     try:
-        return _report(result, args, console, {j.id: j.name for j in robot.joints})
+        return report(result, args, console, {j.id: j.name for j in robot.joints})
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-def _report(result, args: argparse.Namespace, console: Console, names: dict[int, str]) -> int:
-    """The run's last lines: warnings, readback, unconfirmed torque-off (named), the ending."""
-    err = Console(stderr=True)
-    for w in result.warnings:
-        warning(w, err)
-    if args.readback > 0 and not args.json:
-        say(console, f"readback: {result.readback_reads} reads of ~{result.readback_asked:.0f} asked")
-    if result.unconfirmed:
-        err.print("[bold red]torque-off NOT confirmed:[/] "
-                  + "; ".join(f"{names.get(i, '?')} (ID {i}): {why}" for i, why in result.unconfirmed.items())
-                  + ". These servos may still hold torque: cut their power.", highlight=False, soft_wrap=True)
-    s = result.stats
-    line = (f"{result.stop_reason}: {s.get('count', 0)} ticks, {s.get('skipped_fraction', 0):.2%} skipped, "
-            f"lateness p99 {s.get('lateness_ms_p99', 0):.2f} ms, tick CPU p99 {s.get('tick_cpu_us_p99', 0):.0f} µs; "
-            f"log {result.log_path}")
-    if args.json:
-        print(json.dumps({"stop_reason": result.stop_reason, "exit_code": result.exit_code,
-                          "log": str(result.log_path), "ticks": s}))
-    elif result.exit_code == 0:
-        say(console, line, style="green")  # also with --quiet: the one line that says where the log is
-    if result.exit_code != 0:
-        label = "interrupted" if result.stop_reason == "interrupted" else "error"
-        print_line(label, f"{result.stop_reason.removeprefix('error: ')} (log {result.log_path})", err)
-    return result.exit_code
-
+        held.release()
