@@ -319,6 +319,25 @@ def test_unplugged_adapter_says_torque_could_not_be_confirmed(tmp_path):
         assert unconfirmed and "could not be confirmed" in unconfirmed[-1]["message"]
 
 
+def test_campaign_trial_whose_torque_off_is_unconfirmed_names_every_servo(tmp_path):
+    """A campaign trial on an adapter unplugged mid-gait: the servos whose torque-off could not be
+    confirmed are named with what to do (as a run says it), the index records the trial's error,
+    and the campaign stops with exit 1."""
+    from gaitrun.campaign import read_index
+
+    plan = tmp_path / "plan.yaml"
+    plan.write_text(f"robot: {ROBOT}\ndefaults: {{cycles: 30, rate: 50, trials: 2, D: 0.5}}\ngrid:\n  phi: [0.3]\n")
+    with virtual_bus("--unplug-after", "3") as port:
+        proc = subprocess.run([sys.executable, "-m", "gaitrun", "campaign", "run", str(plan), "--port", port,
+                               "--dir", str(tmp_path / "c"), "--yes", "--quiet"],
+                              capture_output=True, text=True, timeout=TIMEOUT, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 1, proc.stderr
+    assert "torque-off NOT confirmed" in proc.stderr and "still hold torque" in proc.stderr
+    assert "L1.lift (ID 1)" in proc.stderr
+    first, second = read_index(tmp_path / "c")
+    assert "adapter unplugged" in first["status"] and first["run"] and second["status"] == "planned"
+
+
 def test_servo_lost_mid_run_stops_as_a_fault(tmp_path):
     with virtual_bus("--lose", "7:2.5") as port:
         run = Runner(port, tmp_path, "--cycles", "30", "--rate", "50", "--health", "10")

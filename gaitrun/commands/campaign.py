@@ -22,7 +22,9 @@ from gaitrun.errors import GaitrunError
 from gaitrun.experiment import Experiment, RunOptions
 from gaitrun.gaits import make_gait
 from gaitrun.gaits.mechanics.coordination import resolve_coordination
+from gaitrun.messages import warning
 from gaitrun.robots import load_robot
+from gaitrun.run_report import run_held, torque_warning
 
 HELP = "run a campaign of trials (one run log each) and analyse it against its Motive takes"
 
@@ -134,6 +136,7 @@ def run_trials(plan: Plan, folder: Path, trials: list[Trial], template: RunOptio
     """Run the trials not yet completed, in order, updating ``campaign.csv`` after each; ``ask``
     (None: no pause) is offered the pause between trials: Enter next, ``r`` redo the last, ``q`` stop."""
     robot = load_robot(plan.robot)
+    names, err = {j.id: j.name for j in robot.joints}, Console(stderr=True)
     todo = [k for k, t in enumerate(trials) if t.status != DONE]
     i = 0
     while i < len(todo):
@@ -145,13 +148,20 @@ def run_trials(plan: Plan, folder: Path, trials: list[Trial], template: RunOptio
         console.print(f"[bold]trial {t.trial}/{len(trials)}[/]: {escape(g.describe())} (repeat {t.repeat}/{g.trials}), "
                       f"{g.cycles} cycles at {gait.freq_hz:g} Hz", highlight=False)
         options = replace(template, cycles=g.cycles, rate_hz=g.rate_hz)
-        result = Experiment(robot, gait, options, console, confirm=confirm).run(port)
-        if t.run:
-            t.discarded.append(t.run)  # an earlier attempt (interrupted, failed or redone) stays on disk
-        t.run = result.log_path.relative_to(folder).as_posix()
-        t.status = DONE if result.exit_code == 0 else result.stop_reason
-        t.t0_utc = _t0(result.log_path)
-        write_index(folder, trials)
+        # stop signals held off from the run until the index says what it did (gaitrun.run_report)
+        result, held = run_held(Experiment(robot, gait, options, console, confirm=confirm), port)
+        try:
+            for w in result.warnings:
+                warning(w, err)
+            torque_warning(result, names, err)
+            if t.run:
+                t.discarded.append(t.run)  # an earlier attempt (interrupted, failed or redone) stays on disk
+            t.run = result.log_path.relative_to(folder).as_posix()
+            t.status = DONE if result.exit_code == 0 else result.stop_reason
+            t.t0_utc = _t0(result.log_path)
+            write_index(folder, trials)
+        finally:
+            held.release()
         if result.exit_code != 0:
             console.print(f"[bold red]trial {t.trial} {escape(result.stop_reason)}[/]: campaign stopped; run the same "
                           f"command again to resume from trial {t.trial}", highlight=False)
