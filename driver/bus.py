@@ -49,12 +49,14 @@ from gaitrun.driver.errors import (
     ServoError,
     ServoHardwareError,
     ServoTimeout,
+    TorqueOffUnconfirmed,
     cannot_open,
 )
 from gaitrun.driver.models import ServoModel, get_model, model_name
 from gaitrun.driver.portlock import PortLock
 from gaitrun.driver.ports import is_pty, latency_advice, latency_timer
 from gaitrun.driver.syncwrite import SyncWritePacket
+from gaitrun.errors import GaitrunError
 
 SDK_LATENCY_MS = 16.0  # dynamixel_sdk.port_handler.LATENCY_TIMER
 # A pty (the virtual bus) has no latency timer, but its server is a thread or process on a
@@ -286,6 +288,7 @@ class Bus:
         self._port_lock = PortLock(port)
         self._ph = {p: PacketHandler(p) for p in wire.Protocol}
         self._lock = threading.RLock()
+        self._torque_enabled = False  # torque was switched on through this bus (see __exit__)
 
     # ---- port ----------------------------------------------------------------------
     def open(self) -> "Bus":
@@ -381,8 +384,15 @@ class Bus:
     def __enter__(self) -> "Bus":
         return self.open()
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, exc, tb) -> None:
+        """Close (torque off, verified). If this bus switched torque on and a servo could not be
+        confirmed off, that is raised (TorqueOffUnconfirmed, naming each servo): a command must not
+        say torque is off when it was not confirmed. A bus error or a Ctrl-C on its way is named in
+        it; any other exception (a bug) is left to propagate as it is."""
+        names = {s.id: s.name for s in self.specs}
+        unconfirmed = self.close()
+        if unconfirmed and self._torque_enabled and (exc is None or isinstance(exc, (GaitrunError, KeyboardInterrupt))):
+            raise TorqueOffUnconfirmed(self.port_name, unconfirmed, names, after=exc) from exc
 
     @contextlib.contextmanager
     def retrying(self, retries: int):
@@ -736,6 +746,7 @@ class Bus:
         specs = self._select(ids)
         if on:
             self.write_goal_ticks(self.read_positions([s.id for s in specs]))
+            self._torque_enabled = True  # from here on some servo may hold torque
         for protocol, group in _by_protocol(specs).items():
             it = group[0].model.item("torque_enable")
             writer = GroupSyncWrite(None, self._ph[protocol], it.address, it.size)

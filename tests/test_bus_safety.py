@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 
 from gaitrun.driver.bus import TORQUE_OFF_ATTEMPTS, Bus
-from gaitrun.driver.errors import ServoHardwareError
+from gaitrun.driver.errors import ServoHardwareError, TorqueOffUnconfirmed
 from gaitrun.driver.virtual import Faults, VirtualBus
 from gaitrun.robots import load_robot
 
@@ -69,23 +69,28 @@ def test_disable_torque_retries_a_lost_torque_off(quadruped):
 
 
 def test_disable_torque_names_servos_it_cannot_confirm(quadruped):
-    with VirtualBus.from_robot(quadruped, Faults(lose_torque_off=100)) as vb, Bus(vb.port, quadruped) as bus:
-        bus.configure()
-        bus.torque(True)
-        unconfirmed = bus.disable_torque()
-        assert sorted(unconfirmed) == sorted(j.id for j in quadruped.joints)
-        assert set(unconfirmed.values()) == {"Torque Enable reads 1"}
-        assert vb.stats["torque_off_lost"] == 2 * TORQUE_OFF_ATTEMPTS  # one sync write per protocol per round
+    with pytest.raises(TorqueOffUnconfirmed) as closing:  # closing the bus says so, naming them
+        with VirtualBus.from_robot(quadruped, Faults(lose_torque_off=100)) as vb, Bus(vb.port, quadruped) as bus:
+            bus.configure()
+            bus.torque(True)
+            unconfirmed = bus.disable_torque()
+            assert sorted(unconfirmed) == sorted(j.id for j in quadruped.joints)
+            assert set(unconfirmed.values()) == {"Torque Enable reads 1"}
+            assert vb.stats["torque_off_lost"] == 2 * TORQUE_OFF_ATTEMPTS  # one sync write per protocol per round
+    assert sorted(closing.value.unconfirmed) == sorted(j.id for j in quadruped.joints)
+    assert "L1.lift (ID 1): Torque Enable reads 1" in str(closing.value) and "cut their power" in str(closing.value)
 
 
 def test_disable_torque_a_silent_servo_is_unconfirmed_the_rest_off(quadruped):
-    with VirtualBus.from_robot(quadruped) as vb, Bus(vb.port, quadruped, retries=0) as bus:
-        bus.configure()
-        bus.torque(True)
-        vb.faults = Faults(silent_ids={4})  # stops answering (still hears broadcasts)
-        unconfirmed = bus.disable_torque(attempts=2)
-        assert list(unconfirmed) == [4] and "no read-back" in unconfirmed[4]
-        assert not any(s.torque_enabled for s in vb.servos)
+    with pytest.raises(TorqueOffUnconfirmed) as closing:  # closing the bus says so, naming them
+        with VirtualBus.from_robot(quadruped) as vb, Bus(vb.port, quadruped, retries=0) as bus:
+            bus.configure()
+            bus.torque(True)
+            vb.faults = Faults(silent_ids={4})  # stops answering (still hears broadcasts)
+            unconfirmed = bus.disable_torque(attempts=2)
+            assert list(unconfirmed) == [4] and "no read-back" in unconfirmed[4]
+            assert not any(s.torque_enabled for s in vb.servos)
+    assert list(closing.value.unconfirmed) == [4]
 
 
 def test_disable_torque_after_an_unplug_says_so(quadruped):
@@ -116,14 +121,16 @@ def test_a_late_reply_is_never_taken_as_the_torque_off_read_back(quadruped):
     that servo got the late reply (LED = 0) and logged 'confirmed off' while Torque Enable was 1.
     Here the torque-off sync writes never arrive: every servo must be reported unconfirmed."""
     faults = Faults(lose_torque_off=100, latency_ms=10)
-    with VirtualBus.from_robot(quadruped, faults) as vb, Bus(vb.port, quadruped, latency_ms=20) as bus:
-        bus.configure()
-        bus.torque(True)
-        first = next(s for s in bus.specs if s.id == quadruped.joints[0].id)
-        led = first.model.item("led")
-        ph = bus.packet_handler(first.protocol)
-        bus.call("read led (cut short)", ph.readTx, first.id, led.address, led.size)  # the reply is in flight
-        unconfirmed = bus.disable_torque(attempts=1)
-        assert unconfirmed.get(first.id) == "Torque Enable reads 1", unconfirmed
-        assert sorted(unconfirmed) == sorted(j.id for j in quadruped.joints)
-        assert all(s.torque_enabled for s in vb.servos)
+    with pytest.raises(TorqueOffUnconfirmed) as closing:  # closing the bus says so, naming them
+        with VirtualBus.from_robot(quadruped, faults) as vb, Bus(vb.port, quadruped, latency_ms=20) as bus:
+            bus.configure()
+            bus.torque(True)
+            first = next(s for s in bus.specs if s.id == quadruped.joints[0].id)
+            led = first.model.item("led")
+            ph = bus.packet_handler(first.protocol)
+            bus.call("read led (cut short)", ph.readTx, first.id, led.address, led.size)  # the reply is in flight
+            unconfirmed = bus.disable_torque(attempts=1)
+            assert unconfirmed.get(first.id) == "Torque Enable reads 1", unconfirmed
+            assert sorted(unconfirmed) == sorted(j.id for j in quadruped.joints)
+            assert all(s.torque_enabled for s in vb.servos)
+    assert closing.value.unconfirmed.keys() == {j.id for j in quadruped.joints}

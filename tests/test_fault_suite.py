@@ -308,6 +308,18 @@ def test_torque_off_that_never_lands_is_named_and_fails(tmp_path):
         assert torque_enable(port) == {i: 1 for i, _, _ in JOINTS}  # what the log says is true
 
 
+def test_move_whose_torque_off_never_lands_says_so(tmp_path):
+    """`gaitrun move` switches torque on, moves, then switches it off: when that torque-off is never
+    confirmed the command fails naming the servo (it once said "torque off" all the same)."""
+    with virtual_bus("--lose-torque-off", "1000") as port:
+        proc = subprocess.run([sys.executable, "-m", "gaitrun", "move", ROBOT, "L1.lift", "5", "--port", port],
+                              capture_output=True, text=True, timeout=TIMEOUT, stdin=subprocess.DEVNULL)
+        assert proc.returncode == 1, proc.stdout + proc.stderr
+        assert "torque-off NOT confirmed" in proc.stderr and "L1.lift (ID 1)" in proc.stderr
+        assert "still hold torque" in proc.stderr and "torque off" not in proc.stdout
+        assert torque_enable(port)[1] == 1  # what the message says is true
+
+
 def test_unplugged_adapter_says_torque_could_not_be_confirmed(tmp_path):
     with virtual_bus("--unplug-after", "3") as port:
         run = Runner(port, tmp_path, "--cycles", "30", "--rate", "50")
