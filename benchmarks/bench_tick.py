@@ -39,10 +39,9 @@ from gaitrun.driver.runlog import RunLog
 from gaitrun.experiment import Experiment, RunOptions
 from gaitrun.gaits import make_gait
 from gaitrun.robots import load_robot
-from gaitrun.tick_recorder import TickRecorder
+from gaitrun.tick_recorder import BATCH, TickRecorder  # BATCH: queued rows the runner's slack writes at once
 
 TWO_PI = 2 * math.pi
-BATCH = 32  # rows written per slack (gaitrun.experiment.Experiment._idle)
 
 
 def main() -> None:
