@@ -18,15 +18,13 @@ Both write their rows to a real ticks.csv. Run: python benchmarks/bench_replay.p
 
 from __future__ import annotations
 
-import argparse
-import os
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+import as_called
 from rich.console import Console
 
 from gaitrun.driver.bus import Bus
@@ -38,23 +36,15 @@ from gaitrun.tick_recorder import TickRecorder
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--ticks", type=int, default=3000, help="ticks of each path")
-    ap.add_argument("--rate", type=float, default=600.0)
-    ap.add_argument("--load", type=int, default=0, help="busy background processes during the run")
-    args = ap.parse_args()
+    args = as_called.options(__doc__)
     robot = load_robot("myriapod")
     runs = Path(tempfile.mkdtemp())
     subprocess.run([sys.executable, "-m", "gaitrun", "myriapod", "--dry-run", "--cycles", "1", "--rate",
                     f"{args.rate:g}", "--quiet", "-o", str(runs)], check=True, capture_output=True)
     (run_dir,) = runs.iterdir()
     rec = Recording(run_dir, robot)
-    server = subprocess.Popen([sys.executable, "-m", "gaitrun", "virtual-bus", "myriapod"],
-                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.load)]
     log = RunLog(tempfile.mkdtemp(), "myriapod", {})
-    try:
-        port = server.stdout.readline().split(":", 1)[1].strip()
+    with as_called.external_bus("myriapod", args.load) as port, as_called.closed(log):
         bus = Bus(port, robot).open()
         replay = Replay(robot, rec, RunOptions(rate_hz=args.rate, quiet=True), Console(quiet=True))
         replay.writer = bus.prepare_goal_writer(replay.ids)
@@ -70,33 +60,12 @@ def main() -> None:
             replay._send(t, "gait", replay._last_phase, rec.table[k], rec.contact_table[k])
             replay.display.state.cycles_done = min(rec.freq_hz * t, replay.opt.cycles)
 
-        paths = {"before": before, "now": replay._gait_tick}
-        cpu: dict[str, list[float]] = {name: [] for name in paths}
-        clock = time.thread_time
-        period = 1.0 / args.rate
         cycle = 1.0 / rec.freq_hz
-        t0 = time.monotonic()
-        for _ in range(args.ticks):
-            for name, fn in paths.items():
-                time.sleep(period)
-                c0 = clock()
-                fn((time.monotonic() - t0) % cycle)
-                cpu[name].append(clock() - c0)
+        cpu = as_called.in_rotation({"before": before, "now": replay._gait_tick}, args.ticks, args.rate,
+                                    time_of=lambda t: t % cycle)
         bus.close(torque_off=False)
-    finally:
-        for p in busy:
-            p.kill()
-        server.terminate()
-        server.wait()
-        log.close("benchmark")
-    print(f"myriapod replay tick ({len(rec.t)} recorded rows), {args.ticks} ticks of each path, in rotation, "
-          f"one per {period * 1e3:.2f} ms; {args.load} busy processes; load average {os.getloadavg()[0]:.2f}")
+    p50 = as_called.print_as_called(f"myriapod replay tick ({len(rec.t)} recorded rows)", cpu, args.rate, args.load)
     print(f"precomputed goal writes: {len(replay._frames)} frames, built in {build_s * 1e3:.0f} ms of CPU")
-    print(f"{'path':<7} {'as called p50':>14} {'p99':>8}  (µs of CPU)")
-    p50 = {}
-    for name, v in cpu.items():
-        p50[name] = np.percentile(v, 50) * 1e6
-        print(f"{name:<7} {p50[name]:>14.1f} {np.percentile(v, 99) * 1e6:>8.1f}")
     print(f"ratio before / now (p50): {p50['before'] / p50['now']:.2f}")
 
 

@@ -22,14 +22,12 @@ Run: python benchmarks/bench_tick.py [--ticks 3000] [--rate 600] [--load 0]
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
-import subprocess
-import sys
 import tempfile
 import time
 
+import as_called
 import numpy as np
 from dynamixel_sdk import PacketHandler
 from rich.console import Console
@@ -45,11 +43,7 @@ TWO_PI = 2 * math.pi
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--ticks", type=int, default=3000, help="ticks of each path")
-    ap.add_argument("--rate", type=float, default=600.0)
-    ap.add_argument("--load", type=int, default=0, help="busy background processes during the run")
-    args = ap.parse_args()
+    args = as_called.options(__doc__)
     robot = load_robot("myriapod")
     gait = make_gait(robot, 0.5, 0.1)
     table = gait.cycle_table()
@@ -59,13 +53,10 @@ def main() -> None:
     tlo = np.array([min(j.tick_limits) for j in robot.joints])
     thi = np.array([max(j.tick_limits) for j in robot.joints])
     row = ",".join(["%.6f", "%s", "%.6f", "%.6f"] + ["%.4f"] * len(ids) + ["%d"] * len(gait.leg_names) + ["%d"])
-    server = subprocess.Popen([sys.executable, "-m", "gaitrun", "virtual-bus", "myriapod"],
-                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.load)]
     sink = open(os.devnull, "w")
     log = RunLog(tempfile.mkdtemp(), "myriapod", {})
-    try:
-        port = server.stdout.readline().split(":", 1)[1].strip()
+    rows = {"cpu": 0.0, "done": 0}  # the current path's ticks.csv rows, written in the slack
+    with as_called.external_bus("myriapod", args.load) as port, as_called.closed(log):
         bus = Bus(port, robot).open()
         writer = bus.prepare_goal_writer(ids)
         runner = Experiment(robot, gait, RunOptions(rate_hz=args.rate, quiet=True), Console(quiet=True))
@@ -102,40 +93,20 @@ def main() -> None:
             sink.write(row % (t, "gait", phase_c, phase_b, *angles, *contacts, ok))
             sink.write("\n")
 
-        paths = {"formulas": formulas, "previous": previous, "current": runner._gait_tick}
-        cpu: dict[str, list[float]] = {name: [] for name in paths}
-        rows_cpu, rows_done = 0.0, 0
-        clock = time.thread_time
-        period = 1.0 / args.rate
-        t0 = time.monotonic()
-        for _ in range(args.ticks):
-            for name, fn in paths.items():
-                time.sleep(period)
-                c0 = clock()
-                fn(time.monotonic() - t0)
-                cpu[name].append(clock() - c0)
-                if name == "current" and len(pending) >= BATCH:  # the slack after the tick
-                    c0, k = clock(), len(pending)
-                    recorder.write_pending()
-                    rows_cpu += clock() - c0
-                    rows_done += k
+        def slack(name: str) -> None:
+            if name == "current" and len(pending) >= BATCH:
+                c0, k = time.thread_time(), len(pending)
+                recorder.write_pending()
+                rows["cpu"] += time.thread_time() - c0
+                rows["done"] += k
+
+        cpu = as_called.in_rotation({"formulas": formulas, "previous": previous, "current": runner._gait_tick},
+                                    args.ticks, args.rate, slack=slack)
         bus.close(torque_off=False)
-    finally:
-        for p in busy:
-            p.kill()
-        server.terminate()
-        server.wait()
-        log.close("benchmark")
-    print(f"myriapod gait tick, {args.ticks} ticks of each path, in rotation, one per {period * 1e3:.2f} ms; "
-          f"{args.load} busy processes; load average {os.getloadavg()[0]:.2f}")
+    p50 = as_called.print_as_called("myriapod gait tick", cpu, args.rate, args.load)
     print(f"precomputed goal writes: {len(frames)} pieces, {sum(map(len, frames)) / 1e3:.0f} kB, "
           f"built in {build_s * 1e3:.0f} ms of CPU")
-    print(f"{'path':<9} {'as called p50':>14} {'p99':>8}  (µs of CPU)")
-    p50 = {}
-    for name, v in cpu.items():
-        p50[name] = np.percentile(v, 50) * 1e6
-        print(f"{name:<9} {p50[name]:>14.1f} {np.percentile(v, 99) * 1e6:>8.1f}")
-    per_row = rows_cpu / max(rows_done, 1) * 1e6
+    per_row = rows["cpu"] / max(rows["done"], 1) * 1e6
     print(f"current's ticks.csv rows, written {BATCH} at a time in the slack: {per_row:.1f} µs per row; "
           f"current + its row: {p50['current'] + per_row:.1f} µs")
     print(f"ratio previous / current (p50): {p50['previous'] / p50['current']:.2f}; "
