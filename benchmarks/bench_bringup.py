@@ -35,10 +35,7 @@ class Hands(io.StringIO):
         self.vb, self.next = vb, 0
 
     def readline(self, *_):
-        if self.next < len(self.vb.pool):
-            self.vb.connect_only(self.next)
-        else:
-            self.vb.connect(self.vb.pool)
+        self.vb.connect_step(self.next)
         self.next += 1
         return "\n"
 

@@ -45,10 +45,7 @@ class Hands(io.StringIO):
             return ""
         self.left -= 1
         self.prompts += 1
-        if self.next < len(self.vb.pool):
-            self.vb.connect_only(self.next)
-        else:
-            self.vb.connect(self.vb.pool)
+        self.vb.connect_step(self.next)
         self.next += 1
         return "\n"
 

@@ -107,18 +107,24 @@ class VirtualBus:
         self.connect([servo])
         return servo
 
-    def connect_next(self) -> str:
-        """One-at-a-time set-up: the next servo alone; after the last one, all of them."""
-        connected = self.chain.servos
-        if len(connected) == 1 and connected[0] is not self.pool[-1]:
-            index = self.pool.index(connected[0]) + 1
-            self.connect_only(index)
-            return f"servo {index + 1} of {len(self.pool)} ({self.pool[index].model.name}) connected alone"
-        if len(connected) == len(self.pool):
-            self.connect_only(0)
-            return f"servo 1 of {len(self.pool)} ({self.pool[0].model.name}) connected alone"
+    def connect_step(self, step: int) -> str:
+        """Step ``step`` of a one-at-a-time set-up: servo ``step`` of the pool alone; from
+        ``len(pool)`` on, all of them. Returns what is connected now."""
+        if step < len(self.pool):
+            self.connect_only(step)
+            return f"servo {step + 1} of {len(self.pool)} ({self.pool[step].model.name}) connected alone"
         self.connect(self.pool)
         return f"all {len(self.pool)} servos connected"
+
+    def connect_next(self) -> str:
+        """The step after what is connected now (:meth:`connect_step`): the next servo alone, after
+        the last one all of them, and after all of them the first one alone again."""
+        connected = self.chain.servos
+        if len(connected) == len(self.pool):
+            return self.connect_step(0)
+        if len(connected) == 1:
+            return self.connect_step(self.pool.index(connected[0]) + 1)
+        return self.connect_step(len(self.pool))
 
     @classmethod
     def from_list(cls, servos: Sequence[tuple[int, str]], faults: Faults | None = None) -> "VirtualBus":
