@@ -389,10 +389,10 @@ class Bus:
         confirmed off, that is raised (TorqueOffUnconfirmed, naming each servo): a command must not
         say torque is off when it was not confirmed. A bus error or a Ctrl-C on its way is named in
         it; any other exception (a bug) is left to propagate as it is."""
-        names = {s.id: s.name for s in self.specs}
         unconfirmed = self.close()
         if unconfirmed and self._torque_enabled and (exc is None or isinstance(exc, (GaitrunError, KeyboardInterrupt))):
-            raise TorqueOffUnconfirmed(self.port_name, unconfirmed, names, after=exc) from exc
+            raise TorqueOffUnconfirmed(self.port_name, unconfirmed, {s.id: s.name for s in self.specs},
+                                       after=exc) from exc
 
     @contextlib.contextmanager
     def retrying(self, retries: int):

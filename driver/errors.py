@@ -65,16 +65,21 @@ class AdapterUnplugged(PortError):
         super().__init__(f"{port}: adapter unplugged during {op}" + (f" ({detail})" if detail else ""))
 
 
+def unconfirmed_servos(unconfirmed: dict[int, str], names: dict[int, str]) -> str:
+    """``NAME (ID n): why; ...`` then what to do: the one wording, on screen and in errors, of servos
+    whose torque-off could not be confirmed."""
+    listed = "; ".join(f"{names.get(i) or 'servo'} (ID {i}): {why}" for i, why in unconfirmed.items())
+    return f"{listed}. These servos may still hold torque: cut their power."
+
+
 class TorqueOffUnconfirmed(BusError):
     """A bus that enabled torque was closed, and some servos could not be confirmed off."""
 
     def __init__(self, port: str, unconfirmed: dict[int, str], names: dict[int, str],
                  after: BaseException | None = None) -> None:
         self.port, self.unconfirmed = port, dict(unconfirmed)
-        listed = "; ".join(f"{names.get(i) or 'servo'} (ID {i}): {why}" for i, why in unconfirmed.items())
         why = "" if after is None else " (after Ctrl-C)" if isinstance(after, KeyboardInterrupt) else f" (after: {after})"
-        super().__init__(f"{port}: torque-off NOT confirmed{why}: {listed}. These servos may still hold torque: "
-                         "cut their power")
+        super().__init__(f"{port}: torque-off NOT confirmed{why}: {unconfirmed_servos(unconfirmed, names)}")
 
 
 class ServoError(BusError):

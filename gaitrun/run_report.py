@@ -13,7 +13,9 @@ import signal
 from argparse import Namespace
 
 from rich.console import Console
+from rich.markup import escape
 
+from gaitrun.driver.errors import unconfirmed_servos
 from gaitrun.experiment import STOP_SIGNALS, Experiment, RunResult
 from gaitrun.messages import print_line, say, warning
 
@@ -44,9 +46,8 @@ def run_held(experiment: Experiment, port: str) -> tuple[RunResult, HeldStopSign
 def torque_warning(result: RunResult, names: dict[int, str], err: Console) -> None:
     """Every servo whose torque-off was not confirmed, named, with what to do (nothing if all were)."""
     if result.unconfirmed:
-        err.print("[bold red]torque-off NOT confirmed:[/] "
-                  + "; ".join(f"{names.get(i, '?')} (ID {i}): {why}" for i, why in result.unconfirmed.items())
-                  + ". These servos may still hold torque: cut their power.", highlight=False, soft_wrap=True)
+        err.print("[bold red]torque-off NOT confirmed:[/] " + escape(unconfirmed_servos(result.unconfirmed, names)),
+                  highlight=False, soft_wrap=True)
 
 
 def report(result: RunResult, args: Namespace, console: Console, names: dict[int, str]) -> int:
