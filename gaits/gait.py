@@ -212,6 +212,9 @@ class CycleTable:
         self._rows = array.array("d", values[:-1].ravel())
         self._slopes = array.array("d", np.diff(values, axis=0).ravel())
         self._width = values.shape[1]
+        # the same numbers as (N, width) arrays for the many-phase methods (views of them, no copy)
+        self._row_array = np.frombuffer(self._rows, dtype=float).reshape(n, self._width)
+        self._slope_array = np.frombuffer(self._slopes, dtype=float).reshape(n, self._width)
         self._per_rad = n / hb.TWO_PI
         self._n_joints = n_joints
         self._leg_offset = g._leg_offset.tolist()
@@ -247,13 +250,10 @@ class CycleTable:
         """:meth:`setpoint` at many phases at once: (angles (n, n_joints), ticks, contacts (n, n_legs)),
         the same arithmetic element by element, so the same numbers bit for bit (tests check it)."""
         p = np.asarray(phase_c, dtype=float).ravel()
-        n, nj, w = self.phases, self._n_joints, self._width
+        nj = self._n_joints
         x = p * self._per_rad
-        i = np.minimum(x.astype(np.int64), n - 1)
-        f = (x - i)[:, None]
-        rows = np.frombuffer(self._rows, dtype=float).reshape(n, w)[i]
-        slopes = np.frombuffer(self._slopes, dtype=float).reshape(n, w)[i]
-        values = rows + f * slopes
+        i = np.minimum(x.astype(np.int64), self.phases - 1)
+        values = self._row_array[i] + (x - i)[:, None] * self._slope_array[i]
         angles, ticks = values[:, :nj], values[:, nj:]
         contacts = (p[:, None] + np.asarray(self._leg_offset)) % hb.TWO_PI < self._stance_limit
         if self._steps or self._limits:
@@ -275,9 +275,7 @@ class CycleTable:
         unsmoothed lifts step, are the only places the ticks can change. Each piece's ticks are
         :meth:`setpoint`'s own at the piece's midpoint (:meth:`setpoints`); neighbours with equal ticks are merged.
         """
-        n, nj, w = self.phases, self._n_joints, self._width
-        rows = np.frombuffer(self._rows, dtype=float).reshape(n, w)
-        slopes = np.frombuffer(self._slopes, dtype=float).reshape(n, w)
+        nj, rows, slopes = self._n_joints, self._row_array, self._slope_array
         if self._steps or self._limits:  # setpoint recomputes the ticks from the (clamped) angles
             bias, scale = np.asarray(self._bias), np.asarray(self._scale)
             start, rise = bias + scale * rows[:, :nj], scale * slopes[:, :nj]
