@@ -43,8 +43,10 @@ def run_held(experiment: Experiment, port: str) -> tuple[RunResult, HeldStopSign
         raise
 
 
-def torque_warning(result: RunResult, names: dict[int, str], err: Console) -> None:
-    """Every servo whose torque-off was not confirmed, named, with what to do (nothing if all were)."""
+def cautions(result: RunResult, names: dict[int, str], err: Console) -> None:
+    """The run's warnings, and every servo whose torque-off was not confirmed, named, with what to do."""
+    for w in result.warnings:
+        warning(w, err)
     if result.unconfirmed:
         err.print("[bold red]torque-off NOT confirmed:[/] " + escape(unconfirmed_servos(result.unconfirmed, names)),
                   highlight=False, soft_wrap=True)
@@ -54,11 +56,9 @@ def report(result: RunResult, args: Namespace, console: Console, names: dict[int
     """The run's last lines: warnings, readback, unconfirmed torque-off (each servo named), the ending
     (one line, also with --quiet; one JSON object with --json). Returns the run's exit code."""
     err = Console(stderr=True)
-    for w in result.warnings:
-        warning(w, err)
+    cautions(result, names, err)
     if args.readback > 0 and not args.json:
         say(console, f"readback: {result.readback_reads} reads of ~{result.readback_asked:.0f} asked")
-    torque_warning(result, names, err)
     s = result.stats
     line = (f"{result.stop_reason}: {s.get('count', 0)} ticks, {s.get('skipped_fraction', 0):.2%} skipped, "
             f"lateness p99 {s.get('lateness_ms_p99', 0):.2f} ms, tick CPU p99 {s.get('tick_cpu_us_p99', 0):.0f} µs; "

@@ -22,9 +22,8 @@ from gaitrun.errors import GaitrunError
 from gaitrun.experiment import Experiment, RunOptions
 from gaitrun.gaits import make_gait
 from gaitrun.gaits.mechanics.coordination import resolve_coordination
-from gaitrun.messages import warning
 from gaitrun.robots import load_robot
-from gaitrun.run_report import run_held, torque_warning
+from gaitrun.run_report import cautions, run_held
 
 HELP = "run a campaign of trials (one run log each) and analyse it against its Motive takes"
 
@@ -151,9 +150,7 @@ def run_trials(plan: Plan, folder: Path, trials: list[Trial], template: RunOptio
         # stop signals held off from the run until the index says what it did (gaitrun.run_report)
         result, held = run_held(Experiment(robot, gait, options, console, confirm=confirm), port)
         try:
-            for w in result.warnings:
-                warning(w, err)
-            torque_warning(result, names, err)
+            cautions(result, names, err)
             if t.run:
                 t.discarded.append(t.run)  # an earlier attempt (interrupted, failed or redone) stays on disk
             t.run = result.log_path.relative_to(folder).as_posix()
