@@ -1,8 +1,10 @@
-"""Command-line options shared by the commands that build a gait (run, show, table, predict)."""
+"""Command-line options shared by the commands that build a gait (run, show, table, predict), and
+by those that sweep the model (map, campaign fit-model, campaign suggest)."""
 
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from gaitrun.errors import ArgumentError
@@ -35,6 +37,24 @@ def add_ground_argument(parser: argparse.ArgumentParser) -> None:
     """--ground FILE: a ground overlay written by `campaign fit-model` (robots.ground_overlay)."""
     parser.add_argument("--ground", type=Path, default=None, metavar="FILE",
                         help="ground parameters fitted by `campaign fit-model` (an overlay; the robot file is unchanged)")
+
+
+def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
+    """--jobs K --scheduler ADDRESS: where a sweep's model cells run (``gaits.mechanics.executors``);
+    :func:`sweep_jobs` checks them."""
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="K",
+                        help="worker processes (default: all cores)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run the cells on the Dask cluster whose scheduler is at ADDRESS (e.g. "
+                             "tcp://10.0.0.5:8786) instead of local processes; needs pip install \"gaitrun[cluster]\" "
+                             "here and gaitrun on the workers")
+
+
+def sweep_jobs(args: argparse.Namespace) -> int:
+    """``--jobs``, checked (one-line error): the same for every sweep."""
+    if args.jobs < 1:
+        raise ArgumentError(f"--jobs must be at least 1, got {args.jobs}")
+    return args.jobs
 
 
 def add_robot_and_file(parser: argparse.ArgumentParser, file_metavar: str, file_help: str, required: bool) -> None:

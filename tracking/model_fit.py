@@ -15,11 +15,17 @@ yaw_mean) / se_yaw)^2 (se: the trial's standard error over its cycles, floored).
 bootstrap over cycles (each trial's cycles resampled with replacement, refitted; the sd of the
 refits). Validation: leave-one-trial-out prediction error of BL/cycle with the robot file's
 value and with the value fitted to the other trials.
+
+The model's cells (one gait on one ground: :func:`gait_travel`) are independent; the fit's table
+and the suggestion's candidates run them on the executor given (``gaits.mechanics.executors``:
+local processes or a Dask cluster, as ``map``'s), filed by key, so the result is the same to the
+bit wherever they ran.
 """
 
 from __future__ import annotations
 
 import csv
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,7 +34,10 @@ from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize_scalar
 
 from gaitrun.errors import GaitrunError
+from gaitrun.gaits.mechanics.executors import InlineExecutor, results_by_key
 from gaitrun.gaits.mechanics.gm_coordination import gait_body
+from gaitrun.gaits.mechanics.heap import keep_freed_memory
+from gaitrun.gaits.mechanics.kinematics import Body
 from gaitrun.gaits.mechanics.optimize import path_displacement, travel
 from gaitrun.robots.description import GroundModel, Robot
 from gaitrun.robots.ground_overlay import with_ground_params
@@ -151,20 +160,25 @@ def read_trials(analysis: Path) -> list[TrialData]:
     return out
 
 
-def model_table(robot: Robot, trials: list[TrialData], free: FreeParameter,
-                values: np.ndarray) -> dict[tuple, np.ndarray]:
-    """Per distinct gait: the model's (BL/cycle, yaw per cycle) at each value, (len(values), 2)."""
+def gait_travel(body: Body, D: float, phi: float, phase_offset: float | None) -> tuple[float, float]:
+    """(BL/cycle, yaw per cycle) the model gives the gait run on ``body`` (``phase_offset`` None: a
+    straight back): one cell of the fit's and the suggestion's sweeps, computed in a process that
+    keeps its freed work arrays (``heap``), as a map's cells are."""
+    keep_freed_memory()
+    d = path_displacement(body, D, phi, phase_offset or 0.0,
+                          amp_body=0.0 if phase_offset is None else None).displacement
+    return float(travel(body, d) / body.body_length), float(d[2])
+
+
+def model_table(robot: Robot, trials: list[TrialData], free: FreeParameter, values: np.ndarray,
+                executor: Executor | None = None) -> dict[tuple, np.ndarray]:
+    """Per distinct gait: the model's (BL/cycle, yaw per cycle) at each value, (len(values), 2); the
+    cells on ``executor`` (default: this process)."""
     robots = [free.robot_with(robot, v) for v in values]
-    table = {}
-    for key in dict.fromkeys(t.key for t in trials):
-        D, phi, off = key
-        rows = []
-        for r in robots:
-            b = gait_body(r, phi)
-            d = path_displacement(b, D, phi, off or 0.0, amp_body=0.0 if off is None else None).displacement
-            rows.append((travel(b, d) / b.body_length, d[2]))
-        table[key] = np.array(rows)
-    return table
+    gaits = list(dict.fromkeys(t.key for t in trials))
+    cells = {(key, k): (gait_body(r, key[1]), key[0], key[1], key[2]) for key in gaits for k, r in enumerate(robots)}
+    done = results_by_key(executor or InlineExecutor(), gait_travel, cells)
+    return {key: np.array([done[key, k] for k in range(len(robots))]) for key in gaits}
 
 
 @dataclass(frozen=True)
@@ -208,11 +222,13 @@ def _stats(trials: list[TrialData], idx: list[np.ndarray] | None = None) -> tupl
     return np.array(means), np.array(se)
 
 
-def fit_ground(robot: Robot, trials: list[TrialData], bootstrap: int = BOOTSTRAP, seed: int = 0) -> FitResult:
-    """Least-squares value of the free parameter, bootstrap sd over cycles, leave-one-trial-out errors."""
+def fit_ground(robot: Robot, trials: list[TrialData], bootstrap: int = BOOTSTRAP, seed: int = 0,
+               executor: Executor | None = None) -> FitResult:
+    """Least-squares value of the free parameter, bootstrap sd over cycles, leave-one-trial-out errors;
+    the model's cells on ``executor`` (default: this process)."""
     free = free_parameter(robot)
     values = free.grid()
-    model = _Model.build(model_table(robot, trials, free, values), free, values)
+    model = _Model.build(model_table(robot, trials, free, values, executor), free, values)
     means, se = _stats(trials)
     best = _fit(model, trials, means, se)
     rng = np.random.default_rng(seed)
@@ -249,29 +265,27 @@ class Suggestion:
     why: str
 
 
-def suggest_gaits(robot: Robot, interval: tuple[float, float], tried: set[tuple], n: int) -> list[Suggestion]:
+def suggest_gaits(robot: Robot, interval: tuple[float, float], tried: set[tuple], n: int,
+                  executor: Executor | None = None) -> list[Suggestion]:
     """The next ``n`` gaits to try on ``robot`` (the fitted ground): half the model's best predicted
     (not yet tried), the rest those whose prediction moves most across the free parameter's
-    bootstrap interval (they test the fit)."""
+    bootstrap interval (they test the fit); the model's cells on ``executor`` (default: this process)."""
     from gaitrun.gaits import hildebrand as hb
 
     free = free_parameter(robot)
     robots = [robot, free.robot_with(robot, interval[0]), free.robot_with(robot, interval[1])]
 
     Ds = (0.5,) if robot.coupled else (0.5, 0.625, 0.75)
+    gaits = [(D, float(phi), body) for D in Ds for phi in np.round(np.arange(0.05, 1.0, 0.1), 2)
+             for body in ("rule", "none") if (round(D, 6), round(float(phi), 6), body) not in tried]
+    offsets = [float(hb.rule_phase_offset(phi)) if body == "rule" else None for _D, phi, body in gaits]
+    cells = {(g, k): (gait_body(r, phi), D, phi, off)
+             for g, ((D, phi, _body), off) in enumerate(zip(gaits, offsets)) for k, r in enumerate(robots)}
+    done = results_by_key(executor or InlineExecutor(), gait_travel, cells)
     cands = []
-    for D in Ds:
-        for phi in np.round(np.arange(0.05, 1.0, 0.1), 2):
-            for body in ("rule", "none"):
-                if (round(D, 6), round(float(phi), 6), body) in tried:
-                    continue
-                off = float(hb.rule_phase_offset(phi)) if body == "rule" else None
-                bl = []
-                for r in robots:
-                    b = gait_body(r, float(phi))
-                    d = path_displacement(b, D, float(phi), off or 0.0, amp_body=0.0 if off is None else None)
-                    bl.append(float(travel(b, d.displacement) / b.body_length))
-                cands.append((D, float(phi), body, bl[0], abs(bl[2] - bl[1])))
+    for g, gait in enumerate(gaits):
+        bl = [done[g, k][0] for k in range(len(robots))]
+        cands.append((*gait, bl[0], abs(bl[2] - bl[1])))
     best = sorted(cands, key=lambda c: -c[3])[: (n + 1) // 2]
     rest = sorted((c for c in cands if c not in best), key=lambda c: -c[4])[: n - len(best)]
     return ([Suggestion(*c, why="best predicted with the fitted ground") for c in best]

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 from gaitrun.commands.virtual_mocap import check_mocap, recorder_for
 from gaitrun.errors import ArgumentError, GaitrunError
 from gaitrun.messages import error
+from gaitrun.options import add_sweep_arguments, sweep_jobs
 
 if TYPE_CHECKING:  # rich and the heavy modules load when the command runs (issue 26)
     from rich.console import Console
@@ -92,6 +93,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     help="the overlay (default: NAME.ground.yaml beside the robot file; in DIR for a shipped robot)")
     fm.add_argument("--bootstrap", type=int, default=200, metavar="N", help="bootstrap resamples (default 200)")
     fm.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0; recorded in the overlay)")
+    add_sweep_arguments(fm)
     fm.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
     sg = sub.add_parser("suggest", help="the next gaits to try, from the fitted model, as a campaign file",
@@ -107,6 +109,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sg.add_argument("--trials", type=int, default=3, metavar="N", help="trials per suggested gait (default 3)")
     sg.add_argument("-o", "--output", type=Path, default=None, metavar="FILE",
                     help="campaign file to write (default DIR/suggested.yaml)")
+    add_sweep_arguments(sg)
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -194,17 +197,20 @@ def _print_plan(console: Console, plan: Plan, trials: list[Trial]) -> None:
 
 
 def _fit_model(args: argparse.Namespace, console: Console) -> int:
+    from gaitrun.gaits.mechanics.executors import sweep_executor
     from gaitrun.robots.ground_overlay import overlay_path, write_overlay
     from gaitrun.tracking.campaign_analysis import campaign_robot
     from gaitrun.tracking.model_fit import fit_ground, read_trials
 
     if args.bootstrap < 10:
         raise ArgumentError(f"--bootstrap must be at least 10, got {args.bootstrap}")
+    jobs = sweep_jobs(args)
     folder = Path(args.dir)
     analysis = args.analysis or folder / "analysis"
-    trials = read_trials(analysis)
-    robot = campaign_robot(folder)
-    result = fit_ground(robot, trials, bootstrap=args.bootstrap, seed=args.seed)
+    with sweep_executor(jobs, args.scheduler) as executor:  # first: a bad --scheduler before any file
+        trials = read_trials(analysis)
+        robot = campaign_robot(folder)
+        result = fit_ground(robot, trials, bootstrap=args.bootstrap, seed=args.seed, executor=executor)
     path = args.output or overlay_path(robot, folder)
     fit = result.as_json() | {"campaign": str(folder), "bootstrap": args.bootstrap, "seed": args.seed}
     write_overlay(robot, result.params, fit, path)
@@ -227,23 +233,27 @@ def _fit_model(args: argparse.Namespace, console: Console) -> int:
 def _suggest(args: argparse.Namespace, console: Console) -> int:
     import yaml
 
+    from gaitrun.gaits.mechanics.executors import sweep_executor
     from gaitrun.robots.ground_overlay import apply_overlay, overlay_path, shipped
     from gaitrun.tracking.campaign_analysis import campaign_robot
     from gaitrun.tracking.model_fit import read_trials, suggest_gaits
 
     if not 1 <= args.n <= 50 or args.trials < 1:
         raise ArgumentError(f"-n must be within 1..50 and --trials at least 1, got -n {args.n}, --trials {args.trials}")
+    jobs = sweep_jobs(args)
     folder = Path(args.dir)
-    robot = campaign_robot(folder)
-    path = args.ground or overlay_path(robot, folder)
-    fitted = apply_overlay(robot, path)
-    fit = (yaml.safe_load(path.read_text()) or {}).get("fit") or {}
-    interval = fit.get("interval_16_84")
-    if not (isinstance(interval, list) and len(interval) == 2):
-        raise GaitrunError(f"{path}: no fit interval (fit.interval_16_84); write the overlay with `campaign fit-model`")
-    tried = {(round(t.D, 6), round(t.phi, 6), "none" if t.phase_offset is None else "rule")
-             for t in read_trials(folder / "analysis")}
-    gaits = suggest_gaits(fitted, (float(interval[0]), float(interval[1])), tried, args.n)
+    with sweep_executor(jobs, args.scheduler) as executor:  # first: a bad --scheduler before any file
+        robot = campaign_robot(folder)
+        path = args.ground or overlay_path(robot, folder)
+        fitted = apply_overlay(robot, path)
+        fit = (yaml.safe_load(path.read_text()) or {}).get("fit") or {}
+        interval = fit.get("interval_16_84")
+        if not (isinstance(interval, list) and len(interval) == 2):
+            raise GaitrunError(f"{path}: no fit interval (fit.interval_16_84); write the overlay with "
+                               f"`campaign fit-model`")
+        tried = {(round(t.D, 6), round(t.phi, 6), "none" if t.phase_offset is None else "rule")
+                 for t in read_trials(folder / "analysis")}
+        gaits = suggest_gaits(fitted, (float(interval[0]), float(interval[1])), tried, args.n, executor)
     plan = {"robot": robot.name if shipped(robot) else str(robot.path),
             "defaults": {"trials": args.trials},
             "gaits": [{"D": g.D, "phi": g.phi, "body": g.body} for g in gaits]}

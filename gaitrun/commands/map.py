@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -12,7 +11,7 @@ from gaitrun.errors import ArgumentError
 from gaitrun.figures import plot_map
 from gaitrun.gaits.mechanics.maps import D_RANGE, compute_map, write_csv
 from gaitrun.messages import print_line, say
-from gaitrun.options import add_ground_argument, add_robot_argument
+from gaitrun.options import add_ground_argument, add_robot_argument, add_sweep_arguments, sweep_jobs
 from gaitrun.paths import writable_folder
 from gaitrun.robots import load_robot
 from gaitrun.robots.ground_overlay import apply_overlay
@@ -31,12 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"N x N cells: D from {D_RANGE[0]} to {D_RANGE[1]}, Phi_lat = k/N (default 21)")
     parser.add_argument("-o", "--output", "--out", type=Path, default=Path("."), metavar="DIR",
                         help="folder for ROBOT_map.csv and ROBOT_map.png (default: the current folder)")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, metavar="K",
-                        help="worker processes (default: all cores)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="run the cells on the Dask cluster whose scheduler is at ADDRESS (e.g. "
-                             "tcp://10.0.0.5:8786) instead of local processes; needs pip install \"gaitrun[cluster]\" "
-                             "here and gaitrun on the workers")
+    add_sweep_arguments(parser)
     parser.add_argument("--no-plot", action="store_true", help="write the CSV only")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
@@ -54,15 +48,14 @@ def run(args: argparse.Namespace, console: Console) -> int:
 
     if not 2 <= args.grid <= 201:
         raise ArgumentError(f"--grid must be within 2..201, got {args.grid}")
-    if args.jobs < 1:
-        raise ArgumentError(f"--jobs must be at least 1, got {args.jobs}")
+    jobs = sweep_jobs(args)
     robot = apply_overlay(load_robot(args.robot), args.ground)
     out = writable_folder(args.output, "--output")
     columns = (TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                TimeElapsedColumn(), TimeRemainingColumn())
     with Progress(*columns, console=console, transient=False, disable=args.json) as bar:
         task = bar.add_task(f"{robot.name} {args.grid}x{args.grid}", total=args.grid * args.grid)
-        result = compute_map(robot, n=args.grid, jobs=args.jobs, scheduler=args.scheduler,
+        result = compute_map(robot, n=args.grid, jobs=jobs, scheduler=args.scheduler,
                              progress=lambda done, total: bar.update(task, completed=done))
     csv_path = out / f"{robot.name}_map.csv"
     with open(csv_path, "w", newline="") as fh:

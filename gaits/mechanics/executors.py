@@ -10,7 +10,8 @@ from __future__ import annotations
 import multiprocessing as mp
 import signal
 from concurrent.futures import Executor, Future, as_completed
-from typing import Callable, Iterable, Iterator
+from contextlib import contextmanager
+from typing import Any, Callable, Hashable, Iterable, Iterator, Mapping, TypeVar
 
 from gaitrun.errors import GaitrunError
 from gaitrun.optional import distributed
@@ -104,6 +105,19 @@ def stop(executor: Executor) -> None:
     executor.shutdown(wait=False, cancel_futures=True)
 
 
+@contextmanager
+def sweep_executor(jobs: int, scheduler: str | None = None) -> Iterator[Executor]:
+    """``cell_executor(jobs, scheduler)`` for a ``with`` block: shut down at its end, stopped at once
+    (``stop``) when Ctrl-C or an error ends it, so no worker computes on after the sweep is gone."""
+    executor = cell_executor(jobs, scheduler)
+    try:
+        yield executor
+    except BaseException:
+        stop(executor)
+        raise
+    executor.shutdown()
+
+
 def results(executor: Executor, fn: Callable, tasks: Iterable[tuple]) -> Iterator:
     """fn(*args) of every task, as each finishes: all submitted at once, or, in this process, each
     computed when the next is asked for (so progress shows cell by cell there too)."""
@@ -111,3 +125,18 @@ def results(executor: Executor, fn: Callable, tasks: Iterable[tuple]) -> Iterato
         return (fn(*args) for args in tasks)
     futures = [executor.submit(fn, *args) for args in tasks]
     return (future.result() for future in as_completed(futures))
+
+
+K = TypeVar("K", bound=Hashable)
+
+
+def _keyed(fn: Callable, key: Hashable, *args) -> tuple[Hashable, Any]:
+    """(key, fn(*args)): a cell's result with the key it is filed under (a top-level function: Dask ships it)."""
+    return key, fn(*args)
+
+
+def results_by_key(executor: Executor, fn: Callable, tasks: Mapping[K, tuple]) -> dict[K, Any]:
+    """fn(*args) of every task {key: args}, in the order of ``tasks`` whatever order the cells finish
+    in: a sweep's result is the same to the bit on any executor."""
+    done = dict(results(executor, _keyed, ((fn, key, *args) for key, args in tasks.items())))
+    return {key: done[key] for key in tasks}

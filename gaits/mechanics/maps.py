@@ -19,7 +19,7 @@ from typing import Callable, TextIO
 
 import numpy as np
 
-from gaitrun.gaits.mechanics.executors import cell_executor, results, stop
+from gaitrun.gaits.mechanics.executors import results, sweep_executor
 from gaitrun.gaits.mechanics.heap import keep_freed_memory
 from gaitrun.gaits.mechanics.kinematics import Body
 from gaitrun.gaits.mechanics.optimize import YAW_TOLERANCE, optimal_phase_offset, travel
@@ -133,20 +133,15 @@ def compute_map(robot: Robot, n: int = 21, jobs: int = 1, d_range=D_RANGE,
     items = [(i, j, float(d), float(p)) for i, d in enumerate(Ds) for j, p in enumerate(phis)]
     out = np.zeros((FIELDS, n, n))
     body = Body.from_robot(robot)
-    executor = cell_executor(jobs, scheduler)
-    try:
-        tasks = [(body, robot.coupled, items[k:k + CHUNK]) for k in range(0, len(items), CHUNK)]
-        done = 0
+    tasks = [(body, robot.coupled, items[k:k + CHUNK]) for k in range(0, len(items), CHUNK)]
+    done = 0
+    with sweep_executor(jobs, scheduler) as executor:  # Ctrl-C or an error stops the workers at once
         for cells_done in results(executor, _task, tasks):
             for i, j, values in cells_done:
                 out[:, i, j] = values
                 done += 1
                 if progress is not None:
                     progress(done, len(items))
-    except BaseException:  # Ctrl-C or an error: stop the workers now, not after the remaining cells
-        stop(executor)
-        raise
-    executor.shutdown()
     return MapResult(robot=robot.name, D=Ds, phi=phis, stability=out[0], unstable=out[1].astype(bool),
                      bl_straight=out[2], bl_gm=out[3], phase_offset_gm=out[4], converged=out[5].astype(bool),
                      seconds=time.perf_counter() - t0, yaw_gm=out[6], clamped=out[7].astype(bool),
