@@ -112,6 +112,36 @@ def test_fit_model_recovers_a_known_ratio_within_its_uncertainty(tmp_path, capsy
     assert Path(plan.robot) == robot_file
 
 
+def fit_and_suggest(folder: Path, capsys, *where: str) -> tuple[dict, bytes, bytes]:
+    """`campaign fit-model --json` then `campaign suggest` on ``folder``, their cells run ``where``
+    (--jobs K, --scheduler ADDRESS): the fit's JSON, the overlay's bytes and suggested.yaml's."""
+    assert main(["campaign", "fit-model", str(folder), "--bootstrap", "20", "--json", *where]) == 0
+    fit = json.loads(capsys.readouterr().out)
+    overlay = Path(fit["overlay"]).read_bytes()
+    assert main(["campaign", "suggest", str(folder), "-n", "4", *where]) == 0
+    capsys.readouterr()
+    return fit, overlay, (folder / "suggested.yaml").read_bytes()
+
+
+def test_fit_model_and_suggest_are_the_same_to_the_bit_on_two_worker_processes(tmp_path, capsys, monkeypatch):
+    """--jobs 2 runs every model cell in a worker process (each goes through the pool) and files it
+    by its key, not by when it finished: the fit, the overlay and the suggestion equal --jobs 1's."""
+    from gaitrun.gaits.mechanics.executors import PoolExecutor
+    from gaitrun.tracking.model_fit import GRID
+
+    folder = _synthetic_campaign(tmp_path, _robot_file(tmp_path, 1.0), repeats=1, cycles=4)
+    one = fit_and_suggest(folder, capsys, "--jobs", "1")
+    submitted = []
+    submit = PoolExecutor.submit
+    monkeypatch.setattr(PoolExecutor, "submit", lambda self, fn, *args: submitted.append(args) or submit(self, fn, *args))
+    two = fit_and_suggest(folder, capsys, "--jobs", "2")
+    # fit-model: each distinct gait at each grid value; suggest (the coupled myriapod: D 0.5 only):
+    # 10 Phi_lat x 2 bodies, none of them tried, each on 3 grounds (fitted, 16th and 84th percentile)
+    assert len(submitted) == len(set(GAITS)) * GRID + 10 * 2 * 3
+    assert two == one
+    assert one[0]["trials"] == len(GAITS) and b"gaits:" in one[2]
+
+
 def test_fit_model_refuses_what_it_cannot_fit(tmp_path, capsys):
     """A ground with no free parameter (isotropic Coulomb) and a campaign not analysed: one-line errors."""
     robot_file = _robot_file(tmp_path, 1.0)
