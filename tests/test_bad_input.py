@@ -59,6 +59,10 @@ FILES = {
     "ids/spaced.yaml": TINY.replace("name: tiny\n", "name: tiny\nrobot_id: lab 2\n"),
 }
 
+SWEEPS = ("map hexapod --grid 2", "campaign fit-model {tmp}/nocampaign", "campaign suggest {tmp}/nocampaign")
+NO_SCHEDULER = ("--scheduler nonsense://x: no Dask scheduler answers there" if find_spec("distributed") else
+                "--scheduler needs Dask's distributed, which is not installed")
+
 CASES: list[tuple[str, int, str]] = [
     # -- commands, flags, choices: "did you mean"
     ("scna", 2, "unknown command 'scna' (did you mean 'scan'?)"),
@@ -118,8 +122,9 @@ CASES: list[tuple[str, int, str]] = [
     ("virtual-bus quadruped --xl320-shutdown torque-limt", 2, "(did you mean 'torque-limit'?)"),
     # -- mechanics
     ("map hexapod --grid 1",2, "--grid"),
-    ("map hexapod --grid 2 --scheduler nonsense://x", 2, "--scheduler nonsense://x: no Dask scheduler answers there"
-     if find_spec("distributed") else "--scheduler needs Dask's distributed, which is not installed"),
+    # the sweeps (map, campaign fit-model, campaign suggest): --jobs and --scheduler refused alike, before any file
+    *[(f"{sweep} --jobs 0", 2, "--jobs must be at least 1, got 0") for sweep in SWEEPS],
+    *[(f"{sweep} --scheduler nonsense://x", 2, NO_SCHEDULER) for sweep in SWEEPS],
     ("map hexapod --grid 2 --out {tmp}/a.txt",2, "is a file, not a folder"),
     ("map hexapod --grid 2 --out /proc/gaitrun-map", 1, "--output /proc/gaitrun-map: cannot create the folder"),
     ("heightmap hexapod --out x.txt",2, ".png"),

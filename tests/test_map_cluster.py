@@ -1,5 +1,6 @@
-"""`gaitrun map --scheduler` (and `campaign fit-model` / `suggest --scheduler`): the cells on a Dask
-cluster (the ``cluster`` extra) give the local map (fit, overlay, suggestion).
+"""`--scheduler` of `gaitrun map`, `campaign fit-model` and `campaign suggest`: their cells on a Dask
+cluster (the ``cluster`` extra) give what local processes give (the map's CSV; the fit, its overlay
+and the suggested campaign file), to the bit.
 
 A LocalCluster of two worker processes stands in for a lab's cluster: the tasks, the Body they
 carry and the results cross process boundaries through Dask's own serialisation, as on a real one.
