@@ -183,27 +183,38 @@ def model_table(robot: Robot, trials: list[TrialData], free: FreeParameter, valu
 
 @dataclass(frozen=True)
 class _Model:
-    """The interpolated model: (BL, yaw) of each gait as a function of the parameter."""
+    """The interpolated model: (BL, yaw) of each gait as a function of the parameter, every gait in
+    one spline (one evaluation answers all of them: the bootstrap's refits evaluate it ~10^4 times)."""
 
-    splines: dict
+    spline: CubicSpline  # values (gaits, 2) against the parameter's coordinate
+    column: dict[tuple, int]  # gait key -> its row in the spline's values
     free: FreeParameter
 
     @classmethod
     def build(cls, table: dict, free: FreeParameter, values: np.ndarray) -> "_Model":
-        return cls({k: CubicSpline(free.x(values), v, axis=0) for k, v in table.items()}, free)
+        keys = list(table)
+        return cls(CubicSpline(free.x(values), np.stack([table[k] for k in keys], axis=1), axis=0),
+                   {k: i for i, k in enumerate(keys)}, free)
 
     def __call__(self, key: tuple, value: float) -> np.ndarray:
-        return self.splines[key](self.free.x(value))
+        return self.spline(self.free.x(value))[self.column[key]]
+
+    def trials(self, columns: np.ndarray, value: float) -> np.ndarray:
+        """(BL, yaw) of the trials whose gaits are ``columns`` (from :meth:`columns_of`), (k, 2)."""
+        return self.spline(self.free.x(value))[columns]
+
+    def columns_of(self, trials: list[TrialData]) -> np.ndarray:
+        return np.array([self.column[t.key] for t in trials])
 
 
 def _fit(model: _Model, trials: list[TrialData], means: np.ndarray, se: np.ndarray) -> float:
     """The least-squares value for trial means (k, 2) and standard errors (k, 2)."""
     free = model.free
+    columns = model.columns_of(trials)
 
     def cost(x: float) -> float:
         v = float(np.exp(x)) if free.log else float(x)
-        pred = np.array([model(t.key, v) for t in trials])
-        return float((((pred - means) / se) ** 2).sum())
+        return float((((model.trials(columns, v) - means) / se) ** 2).sum())
 
     grid = np.linspace(float(free.x(free.lo)), float(free.x(free.hi)), 60)
     k = int(np.argmin([cost(g) for g in grid]))
