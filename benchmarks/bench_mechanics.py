@@ -1,6 +1,6 @@
 """Geometric mechanics: speed figures, the solver against scipy, the Stokes check.
 
-Run: python benchmarks/bench_mechanics.py [--quick] [--only scipy|map|batch|scaling] [--baseline REV]
+Run: python benchmarks/bench_mechanics.py [--quick] [--only scipy|map|batch|scaling|fit-model] [--baseline REV]
          [--map-python PYTHON ...] [--rounds N] [--figures DIR]
 Prints Markdown tables (copied into benchmarks/README.md) and writes the hexapod height-function
 figure to DIR (default benchmarks/figures). The solver table runs the previous solver (git show REV,
@@ -8,8 +8,9 @@ default BASELINE) beside the current one and a per-shape scipy root in one run; 
 `gaitrun map myriapod --grid 21 --jobs 2 --no-plot` with this installation and any other given by
 --map-python (alternating; e.g. main's code: a wrapper that runs this interpreter with main's
 package first on PYTHONPATH); the scaling table times a smaller map on 1..N local processes and
-Dask workers (a LocalCluster: needs the cluster extra). ``--quick`` skips all three. The paper's
-findings are in bench_findings.py.
+Dask workers (a LocalCluster: needs the cluster extra); the fit-model table times `campaign fit-model`
+with --jobs 1 and 2 on synthetic campaigns. ``--quick`` skips these. The paper's findings are in
+bench_findings.py.
 """
 
 from __future__ import annotations
@@ -186,16 +187,20 @@ def scipy_comparison(n: int = 200, rev: str = BASELINE, batches: tuple[int, ...]
               f"{t_lm / 50 * 1e3:.1f} ms |")
 
 
-def _map_process(python: str, robot: str, grid: int, out: Path, *extra: str) -> tuple[float, float]:
-    """(wall, CPU of the process and its workers) of `gaitrun map ROBOT --grid N --no-plot` with the
-    installation of ``python``, run from ``out`` (so that the source tree does not shadow it)."""
+def _gaitrun_process(python: str, args: list[str], cwd: Path) -> tuple[float, float]:
+    """(wall, CPU of the process and its workers) of `gaitrun ARGS` with the installation of ``python``,
+    run from ``cwd`` (so that the source tree does not shadow it)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    subprocess.run([python, "-m", "gaitrun", "map", robot, "--grid", str(grid), "--no-plot", "-o", str(out), *extra],
-                   check=True, capture_output=True, cwd=out)
+    subprocess.run([python, "-m", "gaitrun", *args], check=True, capture_output=True, cwd=cwd)
     wall = time.perf_counter() - t
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def _map_process(python: str, robot: str, grid: int, out: Path, *extra: str) -> tuple[float, float]:
+    """`_gaitrun_process` of `gaitrun map ROBOT --grid N --no-plot -o OUT`, run from ``out``."""
+    return _gaitrun_process(python, ["map", robot, "--grid", str(grid), "--no-plot", "-o", str(out), *extra], out)
 
 
 def _spread(values: list[float]) -> str:
@@ -317,6 +322,54 @@ def map_scaling(robot: str = "myriapod", grid: int = 11, local=(1, 2), dask=(1, 
     print(f"\nload average after: {os.getloadavg()[0]:.2f}")
 
 
+def fit_model_scaling(jobs=(1, 2), rounds: int = 2, bootstrap: int = 200) -> None:
+    """`gaitrun campaign fit-model DIR` with --jobs 1 and --jobs 2 alternating, on synthetic analysed
+    campaigns of the myriapod (the tests' own: tests/test_model_fit.py, each cycle the model's BL and
+    yaw at a known friction ratio plus noise): the test's 5 gaits and a sweep of 18; wall and CPU of
+    the command and its workers, min / median over ``rounds``. The model's cells (distinct gaits x
+    the grid of the free parameter) run on the workers; the bootstrap's refits stay in the command,
+    so its share (timed in this process with one job) bounds the speed-up."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_model_fit import GAITS, _robot_file, _synthetic_campaign
+
+    from gaitrun.tracking import model_fit
+
+    sweep = [(0.5, round(0.1 * k, 1), body) for k in range(1, 10) for body in ("rule", "none")]
+    print(f"\n### `gaitrun campaign fit-model DIR --bootstrap {bootstrap}`, --jobs {' and '.join(map(str, jobs))} "
+          f"alternating, {rounds} rounds ({os.cpu_count()} cores)\n")
+    print(f"load average before: {os.getloadavg()[0]:.2f}\n")
+    print("| campaign | cells | model table / whole fit in-process (1 job) | --jobs | wall min / median | "
+          "speed-up (min wall) | CPU of the command and its workers min / median |")
+    print("|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, gaits in (("5 gaits x 2 trials (the test's)", GAITS), ("18 gaits x 2 trials", sweep)):
+            root = Path(tmp) / str(len(gaits))
+            root.mkdir()
+            folder = _synthetic_campaign(root, _robot_file(root, 1.0), gaits=gaits)
+            robot, trials = load_robot(str(root / "myriapod.yaml")), model_fit.read_trials(folder / "analysis")
+            free = model_fit.free_parameter(robot)
+            t = time.perf_counter()
+            model_fit.model_table(robot, trials, free, free.grid())
+            table = time.perf_counter() - t
+            t = time.perf_counter()
+            model_fit.fit_ground(robot, trials, bootstrap=bootstrap)
+            whole = time.perf_counter() - t
+            walls: dict[int, list[float]] = {k: [] for k in jobs}
+            cpus: dict[int, list[float]] = {k: [] for k in jobs}
+            for _ in range(rounds):
+                for k in jobs:
+                    wall, cpu = _gaitrun_process(sys.executable, ["campaign", "fit-model", str(folder), "--json",
+                                                                  "--bootstrap", str(bootstrap), "--jobs", str(k)],
+                                                 root)
+                    walls[k].append(wall)
+                    cpus[k].append(cpu)
+            cells = len(set(gaits)) * model_fit.GRID
+            for k in jobs:
+                print(f"| {name} | {cells} | {table:.1f} / {whole:.1f} s | {k} | {_spread(walls[k])} | "
+                      f"{min(walls[jobs[0]]) / min(walls[k]):.2f}x | {_spread(cpus[k])} |")
+    print(f"\nload average after: {os.getloadavg()[0]:.2f}")
+
+
 def predict_timing() -> None:
     print("\n### `gaitrun predict` (fresh process, --body gm, D = 0.5, Phi_lat = 0.1)\n")
     print("| robot | wall time (process) | predict() in-process, cold gm |")
@@ -355,7 +408,7 @@ def main() -> None:
     ap.add_argument("--map-python", action="append", default=[], metavar="PYTHON",
                     help="also time `gaitrun map` with this interpreter's installation (repeatable; the "
                          "current one always runs), e.g. a virtualenv of the previous version")
-    ap.add_argument("--only", choices=("scipy", "map", "scaling", "batch"), help="run just that part")
+    ap.add_argument("--only", choices=("scipy", "map", "scaling", "batch", "fit-model"), help="run just that part")
     ap.add_argument("--rounds", type=int, default=1, metavar="N", help="rounds of the map timings (min / median)")
     ap.add_argument("--figures", type=Path, default=ROOT / "benchmarks" / "figures")
     args = ap.parse_args()
@@ -372,6 +425,8 @@ def main() -> None:
         batch_scaling()
     if part("scaling"):
         map_scaling(rounds=args.rounds)
+    if part("fit-model"):
+        fit_model_scaling(rounds=max(args.rounds, 2))
     if args.only:
         return
     predict_timing()
