@@ -7,6 +7,8 @@ import dataclasses
 import hashlib
 import json
 import math
+import multiprocessing
+import signal
 from pathlib import Path
 from types import MappingProxyType
 
@@ -140,6 +142,40 @@ def test_fit_model_and_suggest_are_the_same_to_the_bit_on_two_worker_processes(t
     assert len(submitted) == len(set(GAITS)) * GRID + 10 * 2 * 3
     assert two == one
     assert one[0]["trials"] == len(GAITS) and b"gaits:" in one[2]
+
+
+def _blocked_cell(*_args) -> None:
+    """A model cell that never finishes: its worker computes until it is ended."""
+    signal.pause()
+
+
+def test_ctrl_c_during_fit_model_ends_its_workers(tmp_path, capsys, monkeypatch):
+    """Ctrl-C while the cells run (raised in the command once every cell is handed to the two workers,
+    busy in cells that never end): one line, exit 130, no overlay, and the workers ended, not left
+    computing."""
+    from gaitrun.gaits.mechanics import executors
+    from gaitrun.tracking import model_fit
+
+    folder = _synthetic_campaign(tmp_path, _robot_file(tmp_path, 1.0), repeats=1, cycles=3)
+    others = set(multiprocessing.active_children())
+    workers = []
+    submit_all = executors.results
+
+    def ctrl_c_once_submitted(executor, fn, tasks):
+        submit_all(executor, fn, tasks)  # submits every cell to the pool at once
+        workers.extend(set(multiprocessing.active_children()) - others)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(model_fit, "gait_travel", _blocked_cell)
+    monkeypatch.setattr(executors, "results", ctrl_c_once_submitted)
+    try:
+        assert main(["campaign", "fit-model", str(folder), "--jobs", "2"]) == 130
+        assert capsys.readouterr().err.strip() == "interrupted: stopped by Ctrl-C"
+        assert len(workers) == 2 and not any(w.is_alive() for w in workers)
+        assert not (tmp_path / "myriapod.ground.yaml").exists()
+    finally:
+        for w in workers:  # a failed stop would leave them blocked
+            w.kill()
 
 
 def test_fit_model_refuses_what_it_cannot_fit(tmp_path, capsys):
