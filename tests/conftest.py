@@ -54,22 +54,39 @@ def _private_config_home(tmp_path_factory, monkeypatch):
 CROSS_PROCESS_PTY_LATENCY_MS = "150"  # the reply latency a gaitrun process allows its virtual bus
 
 
-@pytest.fixture(autouse=True)
-def _patient_processes(monkeypatch):
+@pytest.fixture(autouse=True, scope="session")
+def _patient_processes():
     """A `gaitrun` process a test starts reads a `gaitrun virtual-bus` in another process: no event
     says its replies are on the way (in this process `_timeouts_on_the_emulators_events` waits for
     them), so it allows 150 ms of latency (GAITRUN_PTY_LATENCY_MS) instead of 50 for a busy machine
     starving that process. A servo that is gone still times out (each reply wait ~0.3 s), and scans
-    cap the latency as they do for users."""
-    monkeypatch.setenv(sdk_link.PTY_LATENCY_ENV, CROSS_PROCESS_PTY_LATENCY_MS)
+    cap the latency as they do for users. For the whole session, so module fixtures' runs have it too."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(sdk_link.PTY_LATENCY_ENV, CROSS_PROCESS_PTY_LATENCY_MS)
+        yield
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _processes_keep_their_byte_code(tmp_path_factory):
+    """Where PYTHONDONTWRITEBYTECODE is set (this project's shared machine sets it), every gaitrun
+    process a test starts (about 200) would compile each gaitrun module it imports afresh: ~0.13 s
+    of CPU per process. They write it under the session's temporary folder instead
+    (PYTHONPYCACHEPREFIX), never into the source tree, and each later process reads it."""
+    if not os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        yield
+        return
+    with pytest.MonkeyPatch.context() as patch:
+        patch.delenv("PYTHONDONTWRITEBYTECODE")
+        patch.setenv("PYTHONPYCACHEPREFIX", str(tmp_path_factory.mktemp("pycache")))
+        yield
 
 
 EMULATOR_BUSY_LIMIT_S = 10.0  # an emulator (or pty worker) still busy after this long is stuck, not starved
 SETTLED_CHECK_S = 0.0005  # one look at whether the emulator is busy (VirtualBus.drain's own poll)
 
 
-@pytest.fixture(autouse=True)
-def _timeouts_on_the_emulators_events(monkeypatch):
+@pytest.fixture(autouse=True, scope="session")
+def _timeouts_on_the_emulators_events():
     """On a pty served by a VirtualBus in this process a reply timeout is an event, not a
     wall-clock limit: the SDK's wait for a reply ends with COMM_RX_TIMEOUT (through the SDK's own
     code) once the emulator has taken in every byte the host wrote (its ``bytes_in``), answered
@@ -81,7 +98,10 @@ def _timeouts_on_the_emulators_events(monkeypatch):
     (up to EMULATOR_BUSY_LIMIT_S) rather than read as a silent servo. Every PortHandler (the raw
     SDK's, PatientPort, gaitrun's ReplyPort) is covered; other ports keep the SDK's rule. Replies
     late on purpose (``Faults.latency_ms``) are waited for too: no in-process test is about a
-    reply later than the SDK's limit (the late-reply test leaves one in flight with ``readTx``)."""
+    reply later than the SDK's limit (the late-reply test leaves one in flight with ``readTx``).
+    For the whole session: a module fixture's run (test_figures' dry run, test_replay_plot's
+    recording) is set up before any function-scoped fixture, and under load it read the SDK's
+    wall-clock limit as four lost readback reads ("servo lost") in 1 busy-loop suite run of 6."""
     serving: dict[str, VirtualBus] = {}
     sent: dict[str, int] = {}  # bytes the host wrote to each pty (any os.write on it: pyserial's, GoalWriter's)
     by_device: dict[int, str] = {}  # the ptys by device number
@@ -154,12 +174,14 @@ def _timeouts_on_the_emulators_events(monkeypatch):
         port.packet_timeout = 0  # as the SDK's own isPacketTimeout
         return True
 
-    monkeypatch.setattr(VirtualBus, "start", started)
-    monkeypatch.setattr(VirtualBus, "stop", stopped)
-    monkeypatch.setattr(serial.Serial, "read", counted_read)
-    monkeypatch.setattr(os, "write", counted_write)
-    monkeypatch.setattr(serial.Serial, "reset_input_buffer", counted_reset)
-    monkeypatch.setattr(PortHandler, "isPacketTimeout", is_packet_timeout)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(VirtualBus, "start", started)
+        patch.setattr(VirtualBus, "stop", stopped)
+        patch.setattr(serial.Serial, "read", counted_read)
+        patch.setattr(os, "write", counted_write)
+        patch.setattr(serial.Serial, "reset_input_buffer", counted_reset)
+        patch.setattr(PortHandler, "isPacketTimeout", is_packet_timeout)
+        yield
 
 
 @pytest.fixture

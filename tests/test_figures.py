@@ -12,6 +12,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 import pytest
+from simulated import runs_on_a_simulated_clock
 from test_campaign import run_campaign, take_for, write_plan
 from test_tracking_metrics import synthetic_take
 
@@ -169,7 +170,8 @@ def campaign_report(tmp_path_factory):
                            "gaits:\n  - {phi: 0.3, body: none}\n  - {phi: 0.7, body: none}\n"
                            "  - {phi: 0.45, phase_offset: -0.75pi}\n")
     folder = tmp / "sweep"
-    assert run_campaign(plan, folder) == 0
+    with runs_on_a_simulated_clock(servos=True):  # takes match trials by t0_utc, which moves with it
+        assert run_campaign(plan, folder) == 0
     takes = tmp / "takes"
     takes.mkdir()
     for r in read_index(folder):
