@@ -129,6 +129,18 @@ def test_default_mode_near_the_optimum_or_said(name):
     assert far == (name == "quadruped")
 
 
+def test_a_prediction_without_notes_has_the_same_numbers_and_costs_no_gm_optimum():
+    """The campaign's model curves keep only the numbers: ``notes=False`` skips the rule-gap note,
+    whose gm optimum is the most costly part of a rule gait's prediction."""
+    robot = load_robot("quadruped")
+    body_optimum.cache_clear()
+    bare = predict(robot, body="rule", notes=False)
+    assert body_optimum.cache_info().misses == 0 and bare.notes == ()
+    full = predict(robot, body="rule")
+    assert body_optimum.cache_info().misses == 1 and any("far from the optimum" in n for n in full.notes)
+    assert bare.as_json() | {"notes": []} == full.as_json() | {"notes": []}
+
+
 def test_rule_far_from_optimum_is_said(capsys):
     assert main(["predict", "quadruped", "--body", "rule", "--json"]) == 0
     import json

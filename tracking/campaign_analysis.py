@@ -179,9 +179,9 @@ class _Predictions:
         if key not in self.cache:
             try:
                 if not body:  # phi_0 given, no --body choice
-                    p = predict(self.robot, D, phi, phase_offset=phase_offset)
+                    p = predict(self.robot, D, phi, phase_offset=phase_offset, notes=False)
                 else:
-                    p = predict(self.robot, D, phi, body=body)
+                    p = predict(self.robot, D, phi, body=body, notes=False)
                 self.cache[key] = (p.bl_per_cycle, p.stability)
             except GaitrunError:
                 self.cache[key] = (None, None)

@@ -65,8 +65,10 @@ def stability(body: Body, D: float, phi: float, phase_offset: float, amp_body: f
 
 
 def predict(robot: Robot, D: float | None = None, phi: float | None = None, body: str | None = None,
-            phase_offset: float | None = None, steps: int = PATH_STEPS) -> Prediction:
-    """Predicted displacement per cycle and static stability of a gait (defaults: robot file)."""
+            phase_offset: float | None = None, steps: int = PATH_STEPS, notes: bool = True) -> Prediction:
+    """Predicted displacement per cycle and static stability of a gait (defaults: robot file).
+    ``notes=False``: the numbers only, no notes (a rule gait's note compares it with gm's optimum,
+    which costs a whole gm optimum: the campaign's model curves keep only the numbers)."""
     D = robot.gait.D if D is None else float(D)
     phi = robot.gait.phi if phi is None else float(phi)
     check_hildebrand(D, phi)
@@ -76,20 +78,20 @@ def predict(robot: Robot, D: float | None = None, phi: float | None = None, body
     b = gait_body(robot, phi)
     amp = 0.0 if phi0 is None else None
     gait = make_gait(robot, D, phi, c, allow_clamp=True, ideal_legs=True)
-    notes = list(gait.notes)
-    notes += capability_notes(robot, D, mode)
+    said = list(gait.notes)
+    said += capability_notes(robot, D, mode)
     opt = gm_optimum(robot, D, phi) if mode is BodyMode.GM else None
     if opt is not None and opt.wave_path is not None and not opt.undulating:
-        notes.append("gm: a straight back travels further than any body-leg phase offset: no undulation")
+        said.append("gm: a straight back travels further than any body-leg phase offset: no undulation")
     elif opt is not None and not opt.straight:
-        notes.append(f"gm: no phase offset in the whole scan turns less than {opt.yaw_tolerance:g} rad/cycle; "
-                     f"the straightest one is used")
+        said.append(f"gm: no phase offset in the whole scan turns less than {opt.yaw_tolerance:g} rad/cycle; "
+                    f"the straightest one is used")
     if opt is not None and steps == PATH_STEPS:
         path = opt.path
     else:
         path = path_displacement(b, D, phi, phi0 or 0.0, steps, amp_body=amp)
-    note = rule_gap_note(gait)
-    notes += [note] if note else []
+    note = rule_gap_note(gait) if notes else None
+    said += [note] if note else []
     frac, unstable = stability(b, D, phi, phi0 or 0.0, amp)
     x, y, th = path.displacement
     return Prediction(
@@ -97,7 +99,7 @@ def predict(robot: Robot, D: float | None = None, phi: float | None = None, body
         phase_offset_source=source, bl_per_cycle=float(travel(b, path.displacement) / b.body_length),
         displacement={"x": float(x / b.body_length), "y": float(y / b.body_length), "theta": float(th)},
         stability=frac, unstable=unstable, converged=path.converged, steps=path.steps,
-        yaw_per_cycle=float(th), yaw_tolerance=YAW_TOLERANCE, notes=tuple(notes),
+        yaw_per_cycle=float(th), yaw_tolerance=YAW_TOLERANCE, notes=tuple(said) if notes else (),
     )
 
 
