@@ -37,6 +37,7 @@ import time
 from typing import Iterator
 
 import pytest
+import raw_sdk
 import serial
 from dynamixel_sdk import PortHandler
 from simulated import runs_on_a_simulated_clock
@@ -51,7 +52,7 @@ def _private_config_home(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("config")))
 
 
-CROSS_PROCESS_PTY_LATENCY_MS = "150"  # the reply latency a gaitrun process allows its virtual bus
+CROSS_PROCESS_PTY_LATENCY_MS = f"{raw_sdk.LATENCY_MS:g}"  # the reply latency a gaitrun process allows its virtual bus
 
 
 @pytest.fixture(autouse=True, scope="session")

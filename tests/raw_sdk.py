@@ -7,7 +7,9 @@ import select
 
 from dynamixel_sdk import PortHandler
 
-LATENCY_MS = 50.0  # a shared test machine: a thread can wait 30+ ms for the CPU
+LATENCY_MS = 150.0  # a loaded test machine can leave another process's virtual bus unscheduled for 100+ ms
+# (in this process the conftest ends a reply wait on the emulator's events instead: a silent servo still
+# times out at once there); the gaitrun processes the tests start allow the same (conftest)
 POLL_S = 0.0005  # longest wait per empty read; the SDK checks its timeout between reads
 
 
