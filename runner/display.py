@@ -57,6 +57,12 @@ class RunState:
                 f"{self.lateness_p99_ms:.2f} ms late p99  {skipped}")
 
 
+REDRAW_S = 0.25  # the live lines are redrawn at most this often
+OVERDUE_S = 1.0  # ... and in a tick only when a stream has left no slack to redraw in for this long
+REDRAW_GUESS_S = 1e-3  # a redraw's cost before one is measured (a terminal's: ~0.7 ms here)
+REDRAW_DECAY = 0.8  # per redraw, the remembered cost decays towards the latest
+
+
 class RunDisplay:
     """Live two-line display on a terminal, one line per cycle when piped, nothing when disabled."""
 
@@ -69,6 +75,7 @@ class RunDisplay:
         self.live = enabled and console.is_terminal
         self.state = RunState(cycles=cycles)
         self._last = 0.0
+        self.redraw_s = REDRAW_GUESS_S  # how long a redraw takes (the longest recent one, decaying)
         self._printed_stage = ""
         self._printed_cycle = 0
         self._printed_at = 0.0
@@ -90,12 +97,18 @@ class RunDisplay:
         if self._live is not None:
             self._live.stop()
 
+    def overdue(self) -> bool:
+        """Whether the display has not been redrawn for OVERDUE_S: a stream redraws in its slack
+        (a redraw costs ~0.7 ms, most of a 1000 Hz period), and in a tick only when it has had no
+        slack for that long."""
+        return self.enabled and self._shown and self.clock() - self._last >= OVERDUE_S
+
     def refresh(self, force: bool = False) -> None:
-        """Redraw at most every 0.25 s (cheap to call every tick)."""
+        """Redraw at most every REDRAW_S (cheap to call often: one clock reading when not due)."""
         if not (self.enabled and self._shown):
             return
         now = self.clock()
-        if not force and now - self._last < 0.25:
+        if not force and now - self._last < REDRAW_S:
             return
         self._last = now
         try:
@@ -106,6 +119,11 @@ class RunDisplay:
         except OSError:  # the terminal is gone (closed before its SIGHUP arrives): the run goes on unseen
             self.enabled = False
             silence_hung_up_terminal()
+        self.redraw_s = max(self.clock() - now, REDRAW_DECAY * self.redraw_s)
+
+    def fits(self, until: float) -> bool:
+        """Whether a redraw (as long as the recent ones) would end by ``until``: a stream's slack."""
+        return self.clock() + self.redraw_s <= until
 
     def render(self, width: int = WIDTH) -> Text:
         """The two live lines, laid out for ``width`` columns (the bar takes what is left)."""

@@ -176,6 +176,7 @@ class Experiment:
         self._last_phase = 0.0
         self._ticks_before_gait = 0
         self._display_every = max(1, int(options.rate_hz // 25))  # gait ticks between display updates
+        self._display_t: float | None = None  # the gait tick whose display update waits for the slack
 
     @property
     def current(self):
@@ -543,7 +544,8 @@ class Experiment:
         st = self.display.state
         st.ticks += 1
         st.bus_errors = self.bus_errors
-        self.display.refresh()
+        if self.display.overdue():  # else redrawn in the slack (_idle)
+            self.display.refresh()
 
     def _prepare_gait_writes(self) -> None:
         """Every goal write of the gait stage, precomputed from the table (see :meth:`_gait_tick`):
@@ -573,11 +575,15 @@ class Experiment:
         st = self.display.state
         st.ticks += 1
         if st.ticks % self._display_every == 0:
-            self._gait_display(t)
+            self._display_t = t  # the display is updated in the slack (_idle); here only when overdue
+            if self.display.overdue():
+                self._gait_display(t)
 
     def _gait_display(self, t: float) -> None:
         """Redraw what the previous update said, then update (so the stage's last tick, cycle N of N,
-        shows with the next stage, not as a cycle of its own)."""
+        shows with the next stage, not as a cycle of its own). In the slack after a tick
+        (:meth:`_idle`): the update's lateness p99 over 500 ticks and a redraw cost hundreds of µs."""
+        self._display_t = None
         st = self.display.state
         self.display.refresh()
         st.bus_errors = self.bus_errors
@@ -590,10 +596,16 @@ class Experiment:
             st.rate_hz = (stats.count - self._ticks_before_gait) / (t + 1.0 / self.opt.rate_hz)
 
     def _idle(self, budget: float) -> None:
-        """The slack after a gait tick: readback and health (the poller), then queued ticks.csv rows,
-        a batch at a time, while they fit (a quarter of a period is left for the next tick)."""
+        """The slack after a tick: readback and health (the poller), a redraw of the display if one
+        is due, then queued ticks.csv rows, a batch at a time, while they fit (a quarter of a period
+        is left for the next tick)."""
         until = self.clock() + budget - 0.25 / self.opt.rate_hz
         self.poller(budget)
+        if self.display.fits(until):
+            if self._display_t is not None:  # the gait's display update is due
+                self._gait_display(self._display_t)
+            else:
+                self.display.refresh()
         if len(self.recorder.pending) >= BATCH and self.clock() < until:
             self.recorder.write_pending(until, self.clock)
 
@@ -625,7 +637,7 @@ class Experiment:
         offset = t0 - self.t_gait0
         sched.run(duration, lambda t: self._send(offset + t, stage, phase_c, ramp_pose(start, end, t, duration),
                                                  contacts),
-                  start=t0, idle=self.poller if interruptible else None,
+                  start=t0, idle=self._idle if interruptible else None,
                   should_stop=(lambda: self.interrupts > 0) if interruptible else (lambda: False))
 
     def _stage(self, stage: str) -> None:

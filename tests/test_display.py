@@ -8,6 +8,8 @@ import re
 import subprocess
 import sys
 
+import numpy as np
+
 from gaitrun.runner.display import WIDTH, RunDisplay, RunState
 
 COLOUR = re.compile(r"\x1b\[[0-9;]*m")  # styles: removed
@@ -117,3 +119,56 @@ def test_scan_shows_progress_in_a_pty_and_nothing_when_piped():
     assert all(len(line) <= 80 for line in bars)
     assert piped.returncode == 0 and "scanning" not in piped.stdout + piped.stderr
     assert "1 servo(s) found" in " ".join(lines) and "1 servo(s) found" in piped.stdout  # the quadruped's one AX-12A (ID 10)
+
+
+def _draws(monkeypatch, tmp_path, *, slack: bool) -> list[tuple[float, bool, str]]:
+    """A piped quadruped dry run on the simulated clock: each redraw's (clock, inside a tick, stage);
+    ``slack`` False: no redraw ever fits the slack (as at a rate whose slack holds none)."""
+    from gaitrun.cli import main
+    from gaitrun.runner.experiment import Experiment
+
+    draws, inside = [], [False]
+    refresh = RunDisplay.refresh
+
+    def drawn(self, force=False):
+        before = self._last
+        refresh(self, force)
+        if self._last != before and not force:
+            draws.append((self._last, inside[0], self.state.stage))
+
+    def in_a_tick(method):
+        def tick(self, *args):
+            inside[0] = True
+            try:
+                return method(self, *args)
+            finally:
+                inside[0] = False
+        return tick
+
+    monkeypatch.setattr(RunDisplay, "refresh", drawn)
+    monkeypatch.setattr(Experiment, "_gait_tick", in_a_tick(Experiment._gait_tick))
+    monkeypatch.setattr(Experiment, "_emit", in_a_tick(Experiment._emit))
+    if not slack:
+        monkeypatch.setattr(RunDisplay, "fits", lambda self, until: False)
+    assert main(["quadruped", "--dry-run", "--cycles", "3", "--freq", "0.5", "--rate", "100", "-o", str(tmp_path)]) == 0
+    return draws
+
+
+def test_the_display_redraws_in_the_slack_and_in_a_tick_only_when_overdue(tmp_path, monkeypatch, capsys,
+                                                                         simulated_runs):
+    """The display's update (the lateness p99 of the last 500 ticks, every 4th tick at 100 Hz) and
+    its redraws were made inside the tick: the dry run's tick CPU p99 read 805-916 µs with the
+    display, ~150 µs with --quiet. Both are made in the slack after a tick; a stream whose slack holds
+    none updates and redraws in a tick once its display is OVERDUE_S old."""
+    from gaitrun.runner.display import OVERDUE_S, REDRAW_S
+
+    draws = _draws(monkeypatch, tmp_path / "slack", slack=True)
+    gait = [t for t, _, stage in draws if stage == "gait"]
+    assert not any(inside for _, inside, _ in draws)
+    assert len(gait) >= 0.9 * (6.0 / REDRAW_S)  # 6 s of gait, a redraw every REDRAW_S
+    capsys.readouterr()
+    draws = _draws(monkeypatch, tmp_path / "none", slack=False)
+    assert draws and all(inside for _, inside, _ in draws)
+    gait = [t for t, _, stage in draws if stage == "gait"]
+    gaps = np.diff(gait)
+    assert len(gait) >= 5 and gaps.min() >= OVERDUE_S - 1e-9 and gaps.max() < OVERDUE_S + 0.05
