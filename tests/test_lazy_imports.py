@@ -62,3 +62,16 @@ def test_analyze_fills_gaps_without_scipy(tmp_path):
     loaded = loaded_after(code, "analyze", str(take), "--robot", "hexapod", "--freq", "0.5", "--json",
                           heavy=(*HEAVY, "gaitrun.gaits.mechanics"))
     assert loaded == ["gaitrun.tracking.motive"]  # the reader, and nothing heavier
+
+
+def test_a_dry_run_without_motion_capture_loads_no_scipy_and_no_mocap(tmp_path):
+    """A run's motion capture is loaded only with --mocap: before, every run imported the virtual
+    Motive (and with it scipy.spatial.transform): ~0.3 s of CPU per `gaitrun ROBOT` start."""
+    from quick_robot import quick_robot
+
+    code = ("import sys\nfrom gaitrun.cli import main\n"
+            "assert main(sys.argv[1:]) == 0")
+    mocap = ("gaitrun.tracking.virtual_motive", "gaitrun.tracking.natnet_client", "gaitrun.tracking.mocap_run")
+    loaded = loaded_after(code, quick_robot("hexapod"), "--dry-run", "--cycles", "1", "--freq", "1", "--quiet",
+                          "-o", str(tmp_path), heavy=("scipy", "matplotlib", "pandas", *mocap))
+    assert loaded == []

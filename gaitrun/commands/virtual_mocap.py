@@ -105,15 +105,15 @@ def recorder_for(mocap: str | None, robot, gait, cycles: int, *, dry_run: bool, 
     """A run's motion capture: Motive at ``mocap`` (HOST[:PORT]), or ``virtual`` (a virtual Motive in
     this process walking the gait's prediction, dry runs only), or None; the recorder analyses the
     frames live as ``analyze RUN_DIR`` will (the gait's frequency and ``cycles``)."""
+    if mocap is None:  # before the imports: a run without motion capture loads none of it (nor scipy)
+        yield None
+        return
     from gaitrun.runner.mocap_recorder import MocapRecorder
     from gaitrun.tracking.mocap_run import StreamedAnalysis
     from gaitrun.tracking.natnet_client import parse_address
     from gaitrun.tracking.virtual_motive import Options, VirtualMotive, walk_for
 
     rigid_body = rigid_body or robot.tracking.rigid_body or robot.name
-    if mocap is None:
-        yield None
-        return
     check_mocap(mocap, dry_run)
     analysis = StreamedAnalysis.of(robot, gait.freq_hz, cycles, rigid_body=rigid_body)
     if mocap != "virtual":
