@@ -6,7 +6,7 @@ from __future__ import annotations
 import contextlib
 from dataclasses import replace
 from pathlib import Path
-from typing import Callable, ContextManager
+from typing import TYPE_CHECKING, Callable, ContextManager
 
 from rich.console import Console
 from rich.markup import escape
@@ -16,10 +16,12 @@ from gaitrun.gaits.mechanics.gm_coordination import resolve_coordination
 from gaitrun.messages import say
 from gaitrun.robots import load_robot
 from gaitrun.runner.experiment import Experiment, RunOptions
-from gaitrun.runner.mocap_recorder import MocapRecorder
 from gaitrun.runner.report import cautions, motion, run_held
 from gaitrun.tracking.campaign_plan import DONE, Plan, Trial, write_index
 from gaitrun.tracking.runmeta import RunLogError, read_meta
+
+if TYPE_CHECKING:
+    from gaitrun.runner.mocap_recorder import MocapRecorder
 
 
 def run_trials(plan: Plan, folder: Path, trials: list[Trial], template: RunOptions, port: str, console: Console,

@@ -29,7 +29,7 @@ import traceback
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 from rich.console import Console
@@ -54,7 +54,6 @@ from gaitrun.gaits import Gait
 from gaitrun.messages import warning
 from gaitrun.robots import Robot
 from gaitrun.runner.display import RunDisplay
-from gaitrun.runner.mocap_recorder import MocapRecorder
 from gaitrun.runner.preflight import check_gait, check_rates, health_fits, health_shortfall, stability_warning
 from gaitrun.runner.ramp import ramp_duration, ramp_pose
 from gaitrun.runner.runlog import RunLog
@@ -62,6 +61,9 @@ from gaitrun.runner.scheduler import Scheduler, StopStreaming
 from gaitrun.runner.slack_poller import ServoLost, SlackPoller
 from gaitrun.runner.tick_recorder import BATCH, TickRecorder
 from gaitrun.stop_signals import STOP_SIGNALS, exit_code, held, silence_hung_up_terminal
+
+if TYPE_CHECKING:  # a run loads motion capture only with --mocap (gaitrun.commands.virtual_mocap)
+    from gaitrun.runner.mocap_recorder import MocapRecorder
 
 TWO_PI = 2 * math.pi
 # Attempts after a lost or corrupt reply while verifying and configuring (not timed): at 30 % lost

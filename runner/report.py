@@ -20,7 +20,6 @@ from gaitrun.errors import GaitrunError
 from gaitrun.messages import print_line, say, warning
 from gaitrun.runner.experiment import Experiment, RunResult
 from gaitrun.stop_signals import HeldStopSignals
-from gaitrun.tracking.mocap_run import analyze_run_dir, has_mocap
 
 
 def run_held(experiment: Experiment, port: str) -> tuple[RunResult, HeldStopSignals]:
@@ -47,6 +46,8 @@ def motion(robot, log_path: Path | None) -> tuple[str | None, dict | None]:
     """(the line, the JSON) of the run's streamed motion: :func:`tracking.mocap_run.analyze_run_dir`,
     the analysis `gaitrun analyze ROBOT RUN_DIR` prints, so the numbers are the same; (None, None)
     without mocap.csv; what keeps it from being analysed is the line."""
+    from gaitrun.tracking.mocap_run import analyze_run_dir, has_mocap  # only a run with --mocap needs it
+
     if robot is None or log_path is None or not has_mocap(log_path):
         return None, None
     try:

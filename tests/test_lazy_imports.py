@@ -71,7 +71,7 @@ def test_a_dry_run_without_motion_capture_loads_no_scipy_and_no_mocap(tmp_path):
 
     code = ("import sys\nfrom gaitrun.cli import main\n"
             "assert main(sys.argv[1:]) == 0")
-    mocap = ("gaitrun.tracking.virtual_motive", "gaitrun.tracking.natnet_client", "gaitrun.tracking.mocap_run")
+    mocap = ("gaitrun.tracking.virtual_motive", "gaitrun.tracking.natnet_client", "gaitrun.runner.mocap_recorder")
     loaded = loaded_after(code, quick_robot("hexapod"), "--dry-run", "--cycles", "1", "--freq", "1", "--quiet",
                           "-o", str(tmp_path), heavy=("scipy", "matplotlib", "pandas", *mocap))
     assert loaded == []
