@@ -7,6 +7,7 @@ SIGHUP 129, SIGQUIT 131)."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -18,6 +19,7 @@ from quick_robot import quick_robot
 from test_fault_suite import JOINTS, PatientPort, Runner, check_logs, kinds, torque_enable, virtual_bus
 
 ROBOT = ROBOT_NAME = "quadruped"
+GAIT_DRAWN = re.compile(rb"cycle (?:0\.[1-9]|[1-9][0-9]*\.[0-9])/20")
 QUICK = quick_robot(ROBOT_NAME)  # its file with 0.3 s ramp minimums, for the commands that run a gait
 TIMEOUT = 60
 ALL_OFF = {i: 0 for i, _, _ in JOINTS}
@@ -289,9 +291,12 @@ def test_a_run_whose_terminal_closed_ramps_out_and_exits_129(tmp_path):
                                 stdin=subprocess.DEVNULL, stdout=slave, stderr=slave)
         os.close(slave)
         seen = b""
-        while b"cycle 0.1/20" not in seen:  # the live display is drawing the gait stage
-            chunk = os.read(master, 4096)
-            assert chunk, seen
+        while not GAIT_DRAWN.search(seen):  # the live display is drawing the gait stage, past its start
+            try:  # (it redraws every 0.25 s: "cycle 0.1", 0.2 s of a 0.5 Hz gait, can be passed over)
+                chunk = os.read(master, 4096)
+            except OSError:  # EIO: the process closed the terminal, i.e. ended
+                chunk = b""
+            assert chunk, seen.decode("utf-8", "replace")[-2000:]
             seen += chunk
         os.close(master)
         proc.send_signal(signal.SIGHUP)
