@@ -29,11 +29,14 @@ A test waits on the wall clock only where real time is what it is about:
 
 from __future__ import annotations
 
+import compileall
 import contextlib
 import os
 import select
 import stat
+import sys
 import time
+from pathlib import Path
 from typing import Iterator
 
 import pytest
@@ -67,19 +70,24 @@ def _patient_processes():
         yield
 
 
-@pytest.fixture(autouse=True, scope="session")
-def _processes_keep_their_byte_code(tmp_path_factory):
-    """Where PYTHONDONTWRITEBYTECODE is set (this project's shared machine sets it), every gaitrun
-    process a test starts (about 200) would compile each gaitrun module it imports afresh: ~0.13 s
-    of CPU per process. They write it under the session's temporary folder instead
-    (PYTHONPYCACHEPREFIX), never into the source tree, and each later process reads it."""
-    if not os.environ.get("PYTHONDONTWRITEBYTECODE"):
-        yield
-        return
-    with pytest.MonkeyPatch.context() as patch:
-        patch.delenv("PYTHONDONTWRITEBYTECODE")
-        patch.setenv("PYTHONPYCACHEPREFIX", str(tmp_path_factory.mktemp("pycache")))
-        yield
+PACKAGES = ("gaitrun", "driver", "gaits", "runner", "tracking", "robots")  # the folders gaitrun.* is installed from
+
+
+def pytest_configure(config):
+    """Where PYTHONDONTWRITEBYTECODE is set (this project's shared machine sets it), every process of
+    the session (5 test workers, ~200 gaitrun processes the tests start) would compile each gaitrun
+    module it imports afresh: ~4 s of CPU per worker's collection, ~0.13 s per gaitrun process. The
+    session keeps byte code as Python does by default (``__pycache__`` beside the sources, ignored
+    by git): gaitrun is compiled once before the workers start, and every later process reads it.
+    (A PYTHONPYCACHEPREFIX folder instead was slower: every process then compiles the standard
+    library and numpy afresh there, as their own byte code is looked for in that folder only.)"""
+    if not os.environ.get("PYTHONDONTWRITEBYTECODE") or os.environ.get("PYTEST_XDIST_WORKER"):
+        return  # byte code is kept already, or this is a worker of a session that set it up
+    del os.environ["PYTHONDONTWRITEBYTECODE"]
+    sys.dont_write_bytecode = False
+    root = Path(__file__).resolve().parents[1]
+    for folder in PACKAGES:
+        compileall.compile_dir(root / folder, quiet=1, workers=os.cpu_count() or 1)
 
 
 EMULATOR_BUSY_LIMIT_S = 10.0  # an emulator (or pty worker) still busy after this long is stuck, not starved
