@@ -17,13 +17,14 @@ from gaitrun.robots.loader import resolve
 RAMP_MIN_S = 0.3
 
 
-def quick_robot(name: str) -> str:
-    """Path of ``name``'s robot file (same name, joints and gait) with RAMP_MIN_S ramp minimums,
+def quick_robot(name: str, ramp_min_s: float = RAMP_MIN_S) -> str:
+    """Path of ``name``'s robot file (same name, joints and gait) with ``ramp_min_s`` ramp minimums,
     written once per test process into a folder removed at exit."""
-    out = _folder() / f"{name}.yaml"
+    out = _folder() / f"ramps-{ramp_min_s:g}s" / f"{name}.yaml"
     if not out.exists():
         data = yaml.safe_load(resolve(name).read_text())
-        data["gait"] |= {"ramp_in_min_s": RAMP_MIN_S, "ramp_out_min_s": RAMP_MIN_S}
+        data["gait"] |= {"ramp_in_min_s": ramp_min_s, "ramp_out_min_s": ramp_min_s}
+        out.parent.mkdir(exist_ok=True)
         out.write_text(yaml.safe_dump(data, sort_keys=False))
     return str(out)
 

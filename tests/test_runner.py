@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+from quick_robot import quick_robot
 from rich.console import Console
 
 from gaitrun.cli import main
@@ -135,19 +135,16 @@ def test_ramp_minimums_come_from_the_robot_file_and_no_ramp_beats_the_speed_limi
     """gait.ramp_in_min_s / ramp_out_min_s of the robot file shorten the ramps only down to what the
     ramps' speed limit allows: in, out after the cycles, and out after a stop signal (which once
     took a fixed 1 s whatever the distance), each peaks near --max-speed and never above it."""
-    data = yaml.safe_load(Path(load_robot("quadruped").path).read_text())
-    data["gait"] |= {"ramp_in_min_s": 0.05, "ramp_out_min_s": 0.05}
-    robot_file = tmp_path / "quadruped.yaml"
-    robot_file.write_text(yaml.safe_dump(data))
+    robot_file = quick_robot("quadruped", ramp_min_s=0.05)
     max_speed, rate = 15.0, 50.0
     if interrupted:  # ~1 s into the gait (after a ~3.7 s ramp in): a pose far from neutral
         simulated_runs.call_at(simulated_runs.t + 4.7, lambda: os.kill(os.getpid(), signal.SIGINT))
-    code = main([str(robot_file), "--dry-run", "--cycles", "3", "--D", "0.5", "--phi", "0.3", "--freq", "1", "--rate", f"{rate:g}", "--max-speed",
+    code = main([robot_file, "--dry-run", "--cycles", "3", "--D", "0.5", "--phi", "0.3", "--freq", "1", "--rate", f"{rate:g}", "--max-speed",
                  f"{max_speed:g}", "--quiet", "--log-dir", str(tmp_path / "runs")])
     assert code == (130 if interrupted else 0)
     (run_dir,) = (tmp_path / "runs").iterdir()
     _, rows, _ = read_log(run_dir)
-    names = [j.name for j in load_robot(str(robot_file)).joints]
+    names = [j.name for j in load_robot(robot_file).joints]
     for stage in ("ramp_in", "ramp_out"):
         ramp = [r for r in rows if r["stage"] == stage]
         pose = np.array([[float(r[n]) for n in names] for r in ramp])
