@@ -68,9 +68,9 @@ class DaskExecutor(Executor):
     """The executor of a Dask distributed client connected to the scheduler at ``address`` (the
     ``cluster`` extra); shutting it down closes the client. Its workers need gaitrun installed.
     Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which makes glibc return every
-    freed solver work array to the OS: a map's cells cost about twice the CPU there (page faults);
-    a cluster for these sweeps should unset it (dask config
-    ``distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_: null``; benchmarks/README.md)."""
+    freed solver work array to the OS; the sweeps' cells override it in the worker
+    (``heap.keep_freed_memory``), so a worker's default environment costs them nothing extra
+    (benchmarks/README.md: 15.4 s against 15.8 s with it unset, for a grid-11 map on one worker)."""
 
     def __init__(self, address: str, option: str = "--scheduler", timeout: float = 20.0):
         client_class = distributed(option).Client
