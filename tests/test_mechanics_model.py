@@ -181,3 +181,30 @@ def test_sidewinder_amplitude_uses_the_real_spatial_frequency(robots):
         make_gait(robots["sidewinder"], 0.5, 0.35)  # 5.6 x 0.35 rad = 112 deg
     clamped = make_gait(robots["sidewinder"], 0.5, 0.35, allow_clamp=True)
     assert clamped.notes[0].startswith("clamped: lateral1") and np.abs(clamped.angles(np.linspace(0, 6, 50))).max() <= 100
+
+
+def test_a_path_and_its_stability_are_solved_once_then_kept(robots, monkeypatch):
+    """path_displacement without a scan's start and stability are kept per key (the frozen Body's every
+    field, D, phi, phi_0, steps, amplitude): asked again they are not solved again and are the same to
+    the bit as a fresh solve; another body (a ground parameter changed) is another key."""
+    from gaitrun.gaits.mechanics import optimize, predict as predict_module
+    from gaitrun.gaits.mechanics.gm_coordination import gait_body
+    from gaitrun.robots.ground_overlay import with_ground_params
+
+    robot = robots["hexapod"]
+    body = gait_body(robot, 0.3)
+    first, frac = path_displacement(body, 0.5, 0.3, 0.7), stability(body, 0.5, 0.3, 0.7)
+    fresh = optimize._path(body, 0.5, 0.3, 0.7, optimize.PATH_STEPS, None, 0.0, None)
+    assert np.array_equal(first.displacement, fresh.displacement) and not first.displacement.flags.writeable
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("solved again")
+
+    with monkeypatch.context() as patch:
+        patch.setattr(optimize, "body_velocity", no_solve)
+        patch.setattr(predict_module, "kinematics", no_solve)
+        assert path_displacement(body, 0.5, 0.3, 0.7) is first and stability(body, 0.5, 0.3, 0.7) == frac
+        name, value = next(iter(robot.ground.params.items()))
+        other = gait_body(with_ground_params(robot, {name: 2 * float(value)}), 0.3)
+        with pytest.raises(AssertionError, match="solved again"):
+            path_displacement(other, 0.5, 0.3, 0.7)

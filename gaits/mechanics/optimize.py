@@ -23,6 +23,7 @@ same balances (to the solver's tolerance), reached in fewer iterations.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -37,6 +38,7 @@ PATH_STEPS = 240
 # gm keeps to offsets whose net yaw per cycle is at most this (rad/cycle): a gait turning theta per
 # cycle walks a circle of circumference 2 pi / theta cycles; 0.05 rad/cycle is a 126-cycle circle.
 YAW_TOLERANCE = 0.05
+PATH_CACHE_SIZE = 1024  # path integrals kept (a campaign's model curves: ~40 per (D, body mode); ~90 kB)
 
 
 def travel(body: Body, disp: np.ndarray) -> np.ndarray:
@@ -58,7 +60,26 @@ class PathResult:
 def path_displacement(body: Body, D: float, phi: float, phase_offset: float, steps: int = PATH_STEPS,
                       amp_body: float | None = None, start: float = 0.0, scan: "Scan | None" = None) -> PathResult:
     """Exact displacement per cycle along phase_b = phase_c + phase_offset (midpoint steps); the
-    solver starts from the body velocities of ``scan`` (same gait), interpolated, when given."""
+    solver starts from the body velocities of ``scan`` (same gait), interpolated, when given.
+    Without ``scan`` the result is kept (a bounded LRU cache keyed on every argument, the frozen
+    Body's every field included; its displacement is read-only): a campaign's model curves, its
+    fit and a notebook's repeated predictions solve each path once."""
+    if scan is None:
+        return _kept_path(body, float(D), float(phi), float(phase_offset), int(steps),
+                          None if amp_body is None else float(amp_body), float(start))
+    return _path(body, D, phi, phase_offset, steps, amp_body, start, scan)
+
+
+@lru_cache(maxsize=PATH_CACHE_SIZE)
+def _kept_path(body: Body, D: float, phi: float, phase_offset: float, steps: int, amp_body: float | None,
+               start: float) -> PathResult:
+    path = _path(body, D, phi, phase_offset, steps, amp_body, start, None)
+    path.displacement.setflags(write=False)
+    return path
+
+
+def _path(body: Body, D: float, phi: float, phase_offset: float, steps: int, amp_body: float | None,
+          start: float, scan: "Scan | None") -> PathResult:
     h = TWO_PI / steps
     pc = start + (np.arange(steps) + 0.5) * h
     pb = hb.body_phase(pc, phase_offset)

@@ -10,6 +10,7 @@ run; a robot without body joints is predicted without a body wave whatever the b
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -24,7 +25,14 @@ from gaitrun.gaits.mechanics.gm_coordination import (
     rule_gap_note,
 )
 from gaitrun.gaits.mechanics.kinematics import TWO_PI, Body, kinematics
-from gaitrun.gaits.mechanics.optimize import PATH_STEPS, YAW_TOLERANCE, path_displacement, travel, wrap
+from gaitrun.gaits.mechanics.optimize import (
+    PATH_CACHE_SIZE,
+    PATH_STEPS,
+    YAW_TOLERANCE,
+    path_displacement,
+    travel,
+    wrap,
+)
 from gaitrun.gaits.mechanics.stability import gait_stability, support_state
 from gaitrun.robots.description import Robot, check_hildebrand
 
@@ -56,9 +64,11 @@ class Prediction:
             "phase_offset_source": self.phase_offset_source, "converged": self.converged, "notes": list(self.notes)}
 
 
+@lru_cache(maxsize=PATH_CACHE_SIZE)
 def stability(body: Body, D: float, phi: float, phase_offset: float, amp_body: float | None = None,
               samples: int = STABILITY_SAMPLES) -> tuple[float, bool]:
-    """(fraction of the cycle statically stable, any instant unstable) along the gait path."""
+    """(fraction of the cycle statically stable, any instant unstable) along the gait path (kept
+    like :func:`~gaitrun.gaits.mechanics.optimize.path_displacement`'s paths: the same key)."""
     pc = np.arange(samples) * (TWO_PI / samples)
     kin = kinematics(body, D, phi, pc, hb.body_phase(pc, phase_offset), amp_body)
     return gait_stability(support_state(body, kin))
