@@ -86,9 +86,81 @@ def pytest_configure(config):
     del os.environ["PYTHONDONTWRITEBYTECODE"]
     sys.dont_write_bytecode = False
     root = Path(__file__).resolve().parents[1]
-    for folder in PACKAGES:
+    for folder in (*PACKAGES, "tests"):
         compileall.compile_dir(root / folder, quiet=1, workers=os.cpu_count() or 1)
+    _rewrite_the_test_modules_once(config, root / "tests")
 
+
+def _rewrite_the_test_modules_once(config, tests: Path) -> None:
+    """Each worker imports every test module to collect the suite, and pytest rewrites a test
+    module's asserts on import (~2 s of CPU for this suite's ~60 modules) unless its rewritten byte
+    code is cached (tests/__pycache__/*-pytest-*.pyc). In a fresh clone, as in CI, the 5 workers
+    would each rewrite them all at once; here they are rewritten once, 2 at a time, as pytest's own
+    import hook does (its functions; if a pytest release renames them, the workers do it as before)."""
+    try:
+        from _pytest.assertion import rewrite
+
+        state = config.stash[rewrite.assertstate_key]
+        pending = []
+        for fn in sorted(tests.glob("test_*.py")) + [tests / "conftest.py"]:
+            pyc = rewrite.get_cache_dir(fn) / (fn.name[:-3] + rewrite.PYC_TAIL)
+            if rewrite.try_makedirs(pyc.parent) and rewrite._read_pyc(fn, pyc, state.trace) is None:
+                pending.append((fn, pyc))
+    except (ImportError, AttributeError, KeyError):
+        return
+
+    def rewrite_all(jobs) -> None:
+        for fn, pyc in jobs:
+            try:
+                source_hash, code = rewrite._rewrite_test(fn, config)
+            except SyntaxError:
+                continue  # collecting it reports the error, as it would without this
+            rewrite._write_pyc(state, code, source_hash, pyc)
+
+    halves = [pending[0::2], pending[1::2]]
+    child = os.fork() if len(pending) > 1 and (os.cpu_count() or 1) > 1 else -1
+    if child == 0:  # the second half, in a forked copy of this process (no thread runs yet)
+        try:
+            rewrite_all(halves[1])
+        finally:
+            os._exit(0)
+    rewrite_all(halves[0] if child > 0 else pending)
+    if child > 0:
+        os.waitpid(child, 0)
+
+
+WAITING_MODULES = ("test_fault_suite.py", "test_bench_endings.py", "test_mocap.py", "test_port_stall.py")
+"""Their tests mostly wait on real processes in real time (5-23 s each, ~1-2 s of CPU)."""
+WAITING_SPREAD = 0.7  # the share of a worker's run its waiting tests are spread over
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist's worksteal, worker k starts with the k-th of n equal runs of the
+    collection, and an idle worker later steals the last half of the longest queue (by count). In
+    collection order the waiting modules' ~80 long tests fill one or two runs: their worker finishes
+    seconds after the rest, and while they run the cores idle. So every worker's run gets an equal
+    share of them, spread over its first WAITING_SPREAD between the other tests (kept in their
+    order: module fixtures stay on few workers), the tests marked ``long`` first (one started late
+    would end late); the short tests at the end are what is stolen. Every worker collects this
+    same order."""
+    workers = getattr(config, "workerinput", {}).get("workercount", 0)
+    if workers < 2:
+        return
+    long = [i for i in items if i.get_closest_marker("long")]
+    waiting = long + [i for i in items if i.path.name in WAITING_MODULES and i not in long]
+    others = [i for i in items if i not in waiting]
+    ordered, pending = [], len(items)
+    for k in range(workers):  # the runs xdist sends: len(pending) // workers_remaining, in turn
+        size = pending // (workers - k)
+        mine = waiting[k::workers]
+        run = others[:max(0, size - len(mine))]
+        del others[:len(run)]
+        every = WAITING_SPREAD * len(run) / max(1, len(mine))  # others between two waiting tests
+        for j, item in enumerate(mine):
+            run.insert(round(j * every) + j, item)
+        ordered += run
+        pending -= size
+    items[:] = ordered + others
 
 EMULATOR_BUSY_LIMIT_S = 10.0  # an emulator (or pty worker) still busy after this long is stuck, not starved
 SETTLED_CHECK_S = 0.0005  # one look at whether the emulator is busy (VirtualBus.drain's own poll)
@@ -105,7 +177,8 @@ def _timeouts_on_the_emulators_events():
     reply byte left to read. So a servo that does not answer (silent, gone, unplugged, a dropped
     packet) times out as soon as that is certain, and a starved emulator thread is waited for
     (up to EMULATOR_BUSY_LIMIT_S) rather than read as a silent servo. Every PortHandler (the raw
-    SDK's, PatientPort, gaitrun's ReplyPort) is covered; other ports keep the SDK's rule. Replies
+    SDK's, PatientPort, gaitrun's ReplyPort) is covered; other ports keep the SDK's rule. The
+    torque-off's wait for a quiet line (``ReplyPort.discard_late_replies``) ends on the same event. Replies
     late on purpose (``Faults.latency_ms``) are waited for too: no in-process test is about a
     reply later than the SDK's limit (the late-reply test leaves one in flight with ``readTx``).
     For the whole session: a module fixture's run (test_figures' dry run, test_replay_plot's
@@ -183,7 +256,26 @@ def _timeouts_on_the_emulators_events():
         port.packet_timeout = 0  # as the SDK's own isPacketTimeout
         return True
 
+    def discard_late_replies(port, max_s: float = 0.5) -> int:
+        """The quiet line the torque-off waits for before its read-back, as an event too: once the
+        emulator has answered everything (late replies included) and its answers are here, what is
+        waiting is dropped; until nothing more comes. (The wall-clock rule waits one reply timeout,
+        0.3 s at the tests' 150 ms latency, at the end of every run.)"""
+        vb = serving.get(port.port_name)
+        if vb is None or port.ser is None or not port.ser.is_open:
+            return discard(port, max_s)
+        dropped, deadline = 0, time.monotonic() + EMULATOR_BUSY_LIMIT_S
+        while True:
+            while not settled(port, vb) and time.monotonic() < deadline:
+                select.select([port.ser.fileno()], [], [], 0.01)
+            waiting = port.ser.in_waiting
+            if not waiting:
+                return dropped
+            dropped += len(port.ser.read(waiting))
+
+    discard = sdk_link.ReplyPort.discard_late_replies
     with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(sdk_link.ReplyPort, "discard_late_replies", discard_late_replies)
         patch.setattr(VirtualBus, "start", started)
         patch.setattr(VirtualBus, "stop", stopped)
         patch.setattr(serial.Serial, "read", counted_read)

@@ -192,6 +192,7 @@ def test_every_bench_command_ends_on_sigterm(tmp_path, command, ready, id1_after
             assert "L1.lift (ID 1), body1 (ID 10) hold torque" in err
 
 
+@pytest.mark.long
 def test_a_command_that_finds_torque_on_says_so_and_a_run_keeps_the_robot_up(tmp_path):
     """After a SIGKILL the servos still hold torque: `read` says so, and the next run keeps their
     torque through configure (nothing in their EEPROM differs) instead of letting the robot sag."""
@@ -215,6 +216,7 @@ def test_a_command_that_finds_torque_on_says_so_and_a_run_keeps_the_robot_up(tmp
         assert torque_enable(port) == ALL_OFF
 
 
+@pytest.mark.long
 def test_configure_says_it_will_release_a_servo_before_writing_its_eeprom(tmp_path):
     """A servo holding torque whose angle limit differs from the file's must be released for the
     EEPROM write (the XL-320 refuses it with torque on): the run says so before it happens."""

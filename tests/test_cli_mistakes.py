@@ -94,7 +94,7 @@ def test_a_busy_port_leaves_no_run_folder_and_a_failure_after_opening_keeps_its_
     assert kinds[0] == "stage" and kinds[-1] == "stop"  # the events before the folder existed are in it
 
 
-def test_a_run_names_the_servos_its_file_does_not_use(tmp_path, capsys):
+def test_a_run_names_the_servos_its_file_does_not_use(tmp_path, capsys, simulated_runs):
     tiny = tmp_path / "tiny.yaml"
     tiny.write_text(TINY)
     bigger = load_robot("quadruped")  # XL-320 IDs 1-8 and an AX-12A body joint, ID 10
@@ -145,7 +145,7 @@ def test_campaign_file_mistakes(tmp_path, capsys, text, message):
 
 
 def test_campaign_robot_is_relative_to_the_file_and_a_repeated_warning_is_said_once(tmp_path, capsys,
-                                                                                   monkeypatch):
+                                                                                   monkeypatch, simulated_runs):
     lab = tmp_path / "lab"
     lab.mkdir()
     (lab / "tiny.yaml").write_text(TINY)

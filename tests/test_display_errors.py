@@ -37,7 +37,7 @@ def torque_enable(port: str, robot) -> dict[int, int | None]:
 
 @pytest.mark.parametrize("failure", [OSError(5, "Input/output error"), RuntimeError("a bug in the display")],
                          ids=["terminal gone", "display bug"])
-def test_a_display_failing_at_close_never_skips_the_torque_off(failure, tmp_path, monkeypatch):
+def test_a_display_failing_at_close_never_skips_the_torque_off(failure, tmp_path, monkeypatch, simulated_runs):
     def close(self, *exc):
         raise failure
 

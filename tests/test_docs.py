@@ -64,7 +64,7 @@ def test_the_reference_has_every_command_and_option(name):
 RUN_LOG_MD = COMMANDS_MD.with_name("run-log.md")
 
 
-def test_run_log_doc_names_every_key_column_and_event_a_run_writes(tmp_path):
+def test_run_log_doc_names_every_key_column_and_event_a_run_writes(tmp_path, simulated_runs):
     """docs/run-log.md against a real dry run's files, and against every event kind the runner's
     source can log (a dry run that goes well writes only some of them)."""
     import json

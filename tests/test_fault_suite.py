@@ -187,6 +187,7 @@ def test_completed_run_ends_with_torque_verified_off(tmp_path):
 
 
 # ---- signals at each stage -----------------------------------------------------------------------
+@pytest.mark.long
 def test_interrupted_replay_ends_like_an_interrupted_run(tmp_path):
     """`gaitrun replay` shares the run's ending: Ctrl-C while streaming ramps out, turns torque off,
     exits 130 and says "interrupted" (it once said "error: interrupted" and exited 1)."""
@@ -368,6 +369,7 @@ def test_campaign_trial_whose_torque_off_is_unconfirmed_names_every_servo(tmp_pa
     assert streaming_when_it_ended(events)  # the unplug hit the first trial's gait
 
 
+@pytest.mark.long
 def test_servo_lost_mid_run_stops_as_a_fault(tmp_path):
     with virtual_bus("--lose", f"7:torque-on+{MID_GAIT}") as port:
         run = Runner(port, tmp_path, "--cycles", "30", "--rate", "50", "--health", "10")

@@ -78,8 +78,9 @@ def labels_collide(labels, renderer) -> bool:
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("runs")
-    assert main(["hexapod", "--dry-run", "--cycles", "2", "--freq", "1", "--rate", "50", "--readback", "20",
-                 "--quiet", "--allow-fast", "-o", str(out)]) == 0
+    with runs_on_a_simulated_clock(servos=True):  # the servos follow the commands on the run's clock
+        assert main(["hexapod", "--dry-run", "--cycles", "2", "--freq", "1", "--rate", "50", "--readback", "20",
+                     "--quiet", "--allow-fast", "-o", str(out)]) == 0
     (run,) = out.iterdir()
     return run
 

@@ -164,7 +164,7 @@ def test_gm_scores_the_straight_back_with_the_same_path_integral():
     assert np.array_equal(opt.straight_back.displacement, ref.displacement)
 
 
-def test_run_banner_says_the_rule_is_far(tmp_path, capsys):
+def test_run_banner_says_the_rule_is_far(tmp_path, capsys, simulated_runs):
     """A dry run of the quadruped's default rule gait warns before it starts (the model: gm 14 % faster)."""
     assert main(["run", "quadruped", "--body", "rule", "--dry-run", "--cycles", "1", "--rate", "50", "--yes",
                  "--allow-fast", "--log-dir", str(tmp_path)]) == 0

@@ -293,6 +293,7 @@ def _take_of(run, name: str, scale: float = 1.0) -> bytes:
     return format_take(np.arange(len(rows)), 120.0, [body], take_name=name)
 
 
+@pytest.mark.long
 def test_a_campaign_with_mocap_virtual_analyses_streamed_motion_on_the_model_curve_and_cross_checks_takes(tmp_path):
     """`mocap: virtual` in a campaign file: every trial records its stream, `campaign analyze` needs no
     takes and puts each gait within 1 % of predict (Fig. 6's points on the model's curve). Given takes as

@@ -224,6 +224,7 @@ def test_predict_sensitivity_moves_with_the_ground(capsys):
     assert moves[("mu_lateral", 1.25)] < out["bl_per_cycle"] < moves[("mu_lateral", 0.8)]  # ratio 2 -> 3: slower
 
 
+@pytest.mark.long
 def test_virtual_lab_campaign_analyze_fit_model_end_to_end(tmp_path, capsys):
     """The whole loop on the virtual lab: a hexapod campaign run on the virtual bus (its file
     assumes mu_lateral / mu_forward = 1), Motive takes of each trial walking at the BL/cycle the

@@ -17,6 +17,7 @@ import select
 import subprocess
 import time
 
+import pytest
 from test_fault_suite import JOINTS, TIMEOUT, Runner, check_logs, torque_enable, virtual_bus_process
 
 STALL_S = 2.0  # the span the runner must sleep through: real time is what this test is about
@@ -65,6 +66,7 @@ def test_runner_sleeps_while_the_port_is_full_and_ends_with_torque_off(tmp_path)
         assert torque_enable(port) == {i: 0 for i, _, _ in JOINTS}  # read back with the raw SDK
 
 
+@pytest.mark.long
 def test_a_port_that_never_drains_ends_with_the_stated_error(tmp_path):
     """The reader never resumes: the run stops with a one-line error naming the stall and says the
     torque-off could not be confirmed (nothing can reach the servos), exit 1, never a claim of torque off."""
