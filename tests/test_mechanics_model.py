@@ -187,7 +187,8 @@ def test_a_path_and_its_stability_are_solved_once_then_kept(robots, monkeypatch)
     """path_displacement without a scan's start and stability are kept per key (the frozen Body's every
     field, D, phi, phi_0, steps, amplitude): asked again they are not solved again and are the same to
     the bit as a fresh solve; another body (a ground parameter changed) is another key."""
-    from gaitrun.gaits.mechanics import optimize, predict as predict_module
+    from gaitrun.gaits.mechanics import optimize
+    from gaitrun.gaits.mechanics import predict as predict_module
     from gaitrun.gaits.mechanics.gm_coordination import gait_body
     from gaitrun.robots.ground_overlay import with_ground_params
 
