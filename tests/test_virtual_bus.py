@@ -286,16 +286,31 @@ def test_dropped_and_corrupted_replies_are_seeded():
     ("input_voltage", "AX-12A", 7, lambda vb, port: P1.read1ByteTxRx(port, 7, 42) == (55, COMM_SUCCESS, 0x01)),
 ])
 def test_hardware_error_after_a_given_time(kind, model, servo_id, check):
-    with VirtualBus(MIXED, Faults(hardware_error=(servo_id, kind, 0.15))) as vb:
+    """A fault timed in seconds (wall clock: what this test is about) comes with the first packet
+    after its time. The read before it must have been served before that time: on a starved
+    machine, where it was not, the virtual bus is started again (that read says nothing then)."""
+    when = 0.3
+    ph = P1 if model == "AX-12A" else P2
+    for _ in range(5):
+        vb = VirtualBus(MIXED, Faults(hardware_error=(servo_id, kind, when))).start()
         port = open_sdk(vb)
-        ph = P1 if model == "AX-12A" else P2
         ph.write1ByteTxRx(port, servo_id, 24, 1)
-        assert ph.read1ByteTxRx(port, servo_id, 24) == (1, COMM_SUCCESS, 0)  # healthy before
-        time.sleep(0.2)
+        before = ph.read1ByteTxRx(port, servo_id, 24)
+        if time.monotonic() - vb.started_at < when:
+            break
+        port.closePort()
+        vb.stop()
+    else:
+        pytest.fail(f"5 times the first reads took over {when} s of the virtual bus's time")
+    try:
+        assert before == (1, COMM_SUCCESS, 0)  # healthy before
+        time.sleep(max(0.0, vb.started_at + when - time.monotonic()))
         assert check(vb, port)
         shuts_down = kind != "input_voltage"  # default Shutdown masks: overload + overheating
         assert vb.servo(servo_id).output_enabled is not shuts_down
+    finally:
         port.closePort()
+        vb.stop()
 
 
 PORT_GONE = (serial.SerialException, OSError, termios.error)
