@@ -3,7 +3,9 @@ the virtual servos hold (Torque Enable read back, packets the emulator answers).
 
 from __future__ import annotations
 
+import contextlib
 import select
+import time
 
 from dynamixel_sdk import PortHandler
 
@@ -30,3 +32,31 @@ class PatientPort(PortHandler):
             select.select([self.ser.fileno()], [], [], POLL_S)
             data = self.ser.read(length)
         return data
+
+
+@contextlib.contextmanager
+def before_a_timed_fault(make_bus, when_s: float, first, tries: int = 5):
+    """A started VirtualBus (``make_bus()``) and a PatientPort on it, with ``first(vb, port)`` (what
+    must happen before a fault timed ``when_s`` after the bus's start) served within that time; on
+    a machine that starved it past the fault's time the bus is started afresh, since ``first`` then
+    says nothing of "before". Yields (vb, port, what ``first`` returned); once the body has waited
+    for the fault (:func:`until_the_fault`), what it reads is after it."""
+    for _ in range(tries):
+        vb = make_bus().start()
+        port = PatientPort(vb.port)
+        assert port.openPort() and port.setBaudRate(1_000_000)
+        try:
+            got = first(vb, port)
+            if time.monotonic() - vb.started_at < when_s:
+                yield vb, port, got
+                return
+        finally:
+            port.closePort()
+            vb.stop()
+    raise AssertionError(f"{tries} times the reads before a fault timed {when_s} s took longer than that")
+
+
+def until_the_fault(vb, when_s: float, margin_s: float = 0.02) -> None:
+    """Sleep until ``when_s`` (and a margin) after the virtual bus started: a fault timed in
+    seconds comes with the first packet after that."""
+    time.sleep(max(0.0, vb.started_at + when_s + margin_s - time.monotonic()))

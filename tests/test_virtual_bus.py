@@ -10,6 +10,7 @@ import subprocess
 import sys
 import termios
 import time
+from functools import partial
 
 import pytest
 import serial
@@ -22,7 +23,7 @@ from dynamixel_sdk import (
     PacketHandler,
     PortHandler,
 )
-from raw_sdk import PatientPort
+from raw_sdk import PatientPort, before_a_timed_fault, until_the_fault
 
 from gaitrun.driver import protocol as wire
 from gaitrun.driver.models import AX_12A, XL_320
@@ -287,39 +288,30 @@ def test_dropped_and_corrupted_replies_are_seeded():
 ])
 def test_hardware_error_after_a_given_time(kind, model, servo_id, check):
     """A fault timed in seconds (wall clock: what this test is about) comes with the first packet
-    after its time. The read before it must have been served before that time: on a starved
-    machine, where it was not, the virtual bus is started again (that read says nothing then)."""
+    after its time; the read before it is healthy."""
     when = 0.3
     ph = P1 if model == "AX-12A" else P2
-    for _ in range(5):
-        vb = VirtualBus(MIXED, Faults(hardware_error=(servo_id, kind, when))).start()
-        port = open_sdk(vb)
+
+    def healthy(vb, port):
         ph.write1ByteTxRx(port, servo_id, 24, 1)
-        before = ph.read1ByteTxRx(port, servo_id, 24)
-        if time.monotonic() - vb.started_at < when:
-            break
-        port.closePort()
-        vb.stop()
-    else:
-        pytest.fail(f"5 times the first reads took over {when} s of the virtual bus's time")
-    try:
+        return ph.read1ByteTxRx(port, servo_id, 24)
+
+    bus = partial(VirtualBus, MIXED, Faults(hardware_error=(servo_id, kind, when)))
+    with before_a_timed_fault(bus, when, healthy) as (vb, port, before):
         assert before == (1, COMM_SUCCESS, 0)  # healthy before
-        time.sleep(max(0.0, vb.started_at + when - time.monotonic()))
+        until_the_fault(vb, when)
         assert check(vb, port)
         shuts_down = kind != "input_voltage"  # default Shutdown masks: overload + overheating
         assert vb.servo(servo_id).output_enabled is not shuts_down
-    finally:
-        port.closePort()
-        vb.stop()
 
 
 PORT_GONE = (serial.SerialException, OSError, termios.error)
 
 
 def test_unplugged_adapter_makes_the_sdk_raise():
-    with VirtualBus(MIXED, Faults(unplug_after=0.1)) as vb:
-        port = open_sdk(vb)
-        assert P2.ping(port, 1)[1] == COMM_SUCCESS
+    bus = partial(VirtualBus, MIXED, Faults(unplug_after=0.1))
+    with before_a_timed_fault(bus, 0.1, lambda vb, port: P2.ping(port, 1)[1]) as (vb, port, pinged):
+        assert pinged == COMM_SUCCESS
         assert vb.unplugged.wait(2)
         with pytest.raises(PORT_GONE):
             P2.ping(port, 1)

@@ -6,9 +6,11 @@ and faults on the host-to-servo direction."""
 from __future__ import annotations
 
 import time
+from functools import partial
 
 import pytest
 from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupSyncWrite, PacketHandler
+from raw_sdk import before_a_timed_fault, until_the_fault
 from test_virtual_bus import MIXED, PORT_GONE, open_sdk
 
 from gaitrun.driver import protocol as wire
@@ -235,17 +237,16 @@ def test_lost_torque_off_sync_writes():
 
 
 def test_lost_servo_goes_deaf_and_mute_after_its_time():
-    with VirtualBus(MIXED, Faults(lost=((XL, 0.2),))) as vb:
-        port = open_sdk(vb)
-        assert P2.write1ByteTxRx(port, XL, 24, 1) == (COMM_SUCCESS, 0)
-        time.sleep(0.25)
+    bus = partial(VirtualBus, MIXED, Faults(lost=((XL, 0.2),)))
+    with before_a_timed_fault(bus, 0.2, lambda vb, port: P2.write1ByteTxRx(port, XL, 24, 1)) as (vb, port, wrote):
+        assert wrote == (COMM_SUCCESS, 0)
+        until_the_fault(vb, 0.2)
         assert P2.ping(port, XL)[1] == COMM_RX_TIMEOUT
         writer = GroupSyncWrite(port, P2, 24, 1)
         writer.addParam(XL, [0])
         writer.txPacket()
         assert P2.ping(port, 2)[1] == COMM_SUCCESS  # the rest of the chain still works
         assert vb.servo(XL).torque_enabled  # it never heard the torque-off
-        port.closePort()
 
 
 def _sync_goal(port, servo_ids, goal) -> None:
