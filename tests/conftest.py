@@ -132,17 +132,21 @@ def _rewrite_the_test_modules_once(config, tests: Path) -> None:
 WAITING_MODULES = ("test_fault_suite.py", "test_bench_endings.py", "test_mocap.py", "test_port_stall.py")
 """Their tests mostly wait on real processes in real time (5-23 s each, ~1-2 s of CPU)."""
 WAITING_SPREAD = 0.7  # the share of a worker's run its waiting tests are spread over
+# The workers whose runs hold them: more at once (each a gaitrun process and a virtual-bus process
+# answering it in real time) left replies later than the processes allow beside two busy loops
+# (5 failures in 2 suite runs of 3 with all 5 workers sharing them, against 1 in 12 with ~2).
+WAITING_WORKERS = 3
 
 
 def pytest_collection_modifyitems(config, items):
     """Under pytest-xdist's worksteal, worker k starts with the k-th of n equal runs of the
     collection, and an idle worker later steals the last half of the longest queue (by count). In
     collection order the waiting modules' ~80 long tests fill one or two runs: their worker finishes
-    seconds after the rest, and while they run the cores idle. So every worker's run gets an equal
-    share of them, spread over its first WAITING_SPREAD between the other tests (kept in their
-    order: module fixtures stay on few workers), the tests marked ``long`` first (one started late
-    would end late); the short tests at the end are what is stolen. Every worker collects this
-    same order."""
+    seconds after the rest. So the runs of WAITING_WORKERS workers get an equal share of them,
+    spread over their first WAITING_SPREAD between the other tests (kept in their order: module
+    fixtures stay on few workers), the tests marked ``long`` first (one started late would end
+    late); the other workers' runs, and the short tests at the end, are what the idle steal.
+    Every worker collects this same order."""
     workers = getattr(config, "workerinput", {}).get("workercount", 0)
     if workers < 2:
         return
@@ -150,9 +154,10 @@ def pytest_collection_modifyitems(config, items):
     waiting = long + [i for i in items if i.path.name in WAITING_MODULES and i not in long]
     others = [i for i in items if i not in waiting]
     ordered, pending = [], len(items)
+    sharing = min(workers, WAITING_WORKERS)
     for k in range(workers):  # the runs xdist sends: len(pending) // workers_remaining, in turn
         size = pending // (workers - k)
-        mine = waiting[k::workers]
+        mine = waiting[k::sharing] if k < sharing else []
         run = others[:max(0, size - len(mine))]
         del others[:len(run)]
         every = WAITING_SPREAD * len(run) / max(1, len(mine))  # others between two waiting tests
