@@ -1,6 +1,7 @@
 """Live motion capture: the NatNet reader against packets built here from the packet
 description, the virtual Motive against an independent client (the `natnet` package, which
-parses packets itself), and dry runs with --mocap virtual end to end through `analyze RUN_DIR`."""
+parses packets itself), and dry runs with --mocap virtual end to end (real processes) through
+`analyze RUN_DIR` (in this process)."""
 
 from __future__ import annotations
 
@@ -145,12 +146,24 @@ def _gaitrun(args: list[str], cwd) -> subprocess.CompletedProcess:
                           stdin=subprocess.DEVNULL, timeout=180)
 
 
+def _analysed(args: list[str], capsys) -> str:
+    """An analysis command's stdout, run in this process (the recording runs are the processes
+    under test; their analysis reads only their files)."""
+    from gaitrun.cli import main
+
+    capsys.readouterr()
+    code = main(args)
+    said = capsys.readouterr()
+    assert code == 0, said.out + said.err
+    return said.out
+
+
 def _one_run(tmp_path) -> tuple:
     (run,) = [p for p in (tmp_path / "runs").iterdir()]
     return run, json.loads((run / "meta.json").read_text())
 
 
-def test_dry_run_with_virtual_mocap_analyses_to_the_predicted_bl_per_cycle(tmp_path):
+def test_dry_run_with_virtual_mocap_analyses_to_the_predicted_bl_per_cycle(tmp_path, capsys):
     from gaitrun.gaits.mechanics.predict import predict
 
     proc = _gaitrun(["hexapod", "--D", "0.5", "--phi", "0.3", "--dry-run", "--mocap", "virtual", "--cycles", "2",
@@ -161,9 +174,7 @@ def test_dry_run_with_virtual_mocap_analyses_to_the_predicted_bl_per_cycle(tmp_p
     m = meta["mocap"]
     assert m["connected"] and m["rigid_body"] == "hexapod" and m["frames"] > 100 and m["gaps"] == 0
     assert isinstance(m["clock_offset_s"], float) and (run / "mocap.csv").is_file()
-    proc = _gaitrun(["analyze", "hexapod", str(run), "--json"], tmp_path)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    out = json.loads(proc.stdout)
+    out = json.loads(_analysed(["analyze", "hexapod", str(run), "--json"], capsys))
     p = predict(load_robot("hexapod"), 0.5, 0.3, phase_offset=meta["gait"]["phase_offset"])
     assert len(out["cycles"]) == 2
     assert out["bl_per_cycle"]["mean"] == pytest.approx(p.bl_per_cycle, rel=0.01)
@@ -253,7 +264,7 @@ def test_the_measured_clock_offset_carries_motive_being_5_s_off(tmp_path):
     assert meta["clock_offset_s"] == pytest.approx(vm._t_start - t0 - 5.0, abs=0.1)
 
 
-def test_faults_of_the_stream_leave_the_gait_alone_and_the_notes_say_what_happened(tmp_path):
+def test_faults_of_the_stream_leave_the_gait_alone_and_the_notes_say_what_happened(tmp_path, capsys):
     """Frames out of order (every 50th), the rigid body untracked for 0.5 s in the second cycle, and
     Motive's clock 5 s off: the run completes (exit 0, every gait tick streamed), the notes count the
     reordered frames and give the untracked interval, its cycle is left out, the other one is the model's."""
@@ -274,7 +285,7 @@ def test_faults_of_the_stream_leave_the_gait_alone_and_the_notes_say_what_happen
     ((start, end, frames),) = m["untracked_spans"]  # frames 300..359 of the walk at 120 Hz, on NatNet's clock
     assert frames == 60 and start == pytest.approx(2.5, abs=0.02) and end - start == pytest.approx(0.5, abs=1 / 120 + 1e-3)  # one frame lost (frames_missing) may hide its end
     assert any("untracked in 60 frame(s): t = 2.5" in n for n in m["notes"]), m["notes"]
-    out = json.loads(_gaitrun(["analyze", "hexapod", str(run), "--json"], tmp_path).stdout)
+    out = json.loads(_analysed(["analyze", "hexapod", str(run), "--json"], capsys))
     assert [c["index"] for c in out["cycles"]] == [0]  # the cycle the gap touches is left out of BL
     assert any("dropped 1 of 2 cycles" in n for n in out["notes"])
     p = predict(load_robot("hexapod"), 0.5, 0.3, phase_offset=meta["gait"]["phase_offset"])
@@ -294,7 +305,8 @@ def _take_of(run, name: str, scale: float = 1.0) -> bytes:
 
 
 @pytest.mark.long
-def test_a_campaign_with_mocap_virtual_analyses_streamed_motion_on_the_model_curve_and_cross_checks_takes(tmp_path):
+def test_a_campaign_with_mocap_virtual_analyses_streamed_motion_on_the_model_curve_and_cross_checks_takes(tmp_path,
+                                                                                                         capsys):
     """`mocap: virtual` in a campaign file: every trial records its stream, `campaign analyze` needs no
     takes and puts each gait within 1 % of predict (Fig. 6's points on the model's curve). Given takes as
     well, the streamed value stays the trial's and the take is compared: the same motion agrees, one
@@ -306,9 +318,7 @@ def test_a_campaign_with_mocap_virtual_analyses_streamed_motion_on_the_model_cur
     proc = _gaitrun(["campaign", "run", str(plan), "--dry-run", "--yes", "--quiet", "-o", str(folder)], tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count("BL/cycle over 2 cycles") == 2  # each trial's streamed BL/cycle, said after it
-    proc = _gaitrun(["campaign", "analyze", str(folder), "--json"], tmp_path)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    rows = json.loads(proc.stdout)["rows"]
+    rows = json.loads(_analysed(["campaign", "analyze", str(folder), "--json"], capsys))["rows"]
     gaits = [r for r in rows if r["kind"] == "gait"]
     assert len(gaits) == 2 and all(r["n_cycles"] == 2 for r in gaits)
     for r in gaits:
@@ -329,9 +339,7 @@ def test_a_campaign_with_mocap_virtual_analyses_streamed_motion_on_the_model_cur
         cells[head.index("take")] = f"Take 00{cells[0]}"
         named.append(",".join(cells))
     (folder / "campaign.csv").write_text("\n".join(named) + "\n")
-    proc = _gaitrun(["campaign", "analyze", str(folder), "--takes", str(takes), "--json"], tmp_path)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    report = json.loads(proc.stdout)
+    report = json.loads(_analysed(["campaign", "analyze", str(folder), "--takes", str(takes), "--json"], capsys))
     trials = {r["trial"]: r for r in report["rows"] if r["kind"] == "trial"}
     assert "cross-check: take Take 001.csv" in trials[1]["notes"] and "they agree" in trials[1]["notes"]
     assert "warning: cross-check: take Take 002.csv" in trials[2]["notes"] and "disagree" in trials[2]["notes"]
