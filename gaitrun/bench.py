@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
+import select
 import sys
 from pathlib import Path
 from typing import Iterator
@@ -118,6 +120,20 @@ def confirm_torque(console: Console, summary: str, question: str = "Enable torqu
     return confirm(console, f"{question} (Ctrl-C aborts)")
 
 
+SIGNAL_SLICE_S = 0.1  # how long a prompt waits at a time for the line (a stop signal is handled between)
+
+
+def _typed_line(fd: int) -> str:
+    """The line typed at the terminal ``fd``, waited for in SIGNAL_SLICE_S slices. A stop signal
+    is handled by Python in the main thread, but the kernel may hand it to another thread of the
+    process (numpy's OpenBLAS starts one): a read blocked in the main thread then goes on, and a
+    Ctrl-C at the prompt did nothing until Enter. Between slices the signal's handler runs. The
+    line is read from the terminal itself (one line per read), so lines typed ahead stay there."""
+    while not select.select([fd], [], [], SIGNAL_SLICE_S)[0]:
+        pass
+    return os.read(fd, 4096).decode(errors="replace")
+
+
 def warn_torque_found_on(bus, names: dict[int, str], what: str = "") -> list[int]:
     """Say which servos already hold torque (a killed command leaves it on); returns their IDs."""
     from gaitrun.driver.bus_errors import holding_torque
@@ -153,7 +169,7 @@ def release(bus, names: dict[int, str]) -> None:
 def ask(console: Console, question: str) -> str:
     """One line from stdin after printing ``question`` (EOF: an error, never a silent default)."""
     console.print(question, end=" ", highlight=False)
-    line = sys.stdin.readline()
+    line = _typed_line(sys.stdin.fileno()) if sys.stdin.isatty() else sys.stdin.readline()
     if not line:
         raise GaitrunError(f"no answer to {question.strip()!r}: stdin closed")
     if not sys.stdin.isatty():

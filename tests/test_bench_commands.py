@@ -113,3 +113,56 @@ def test_ramp_peak_speed_on_a_simulated_clock():
     assert np.max(np.diff(angles)) * 50 <= 50 + 300 / 1024 * 50  # <= 50 deg/s, give or take one tick of rounding
     with pytest.raises(GaitrunError, match="outside its limits"):
         ramp_to(bus, joint, -61.0, 50.0)
+
+
+class Stopped(Exception):
+    """What the test's stop-signal handler raises (the runner's raises its own)."""
+
+
+def test_a_stop_signal_given_to_another_thread_still_ends_the_prompt(monkeypatch):
+    """The kernel may hand a Ctrl-C to any thread of the process (numpy's OpenBLAS starts one): the
+    prompt before torque on still ends with the signal's handler, not at the next Enter (a read blocked
+    in the main thread is not interrupted by a signal another thread took; 1 busy-loop suite run in 10
+    waited 60 s at "Enable torque and start?")."""
+    import io
+    import os
+    import pty
+    import signal
+    import sys
+    import threading
+
+    from rich.console import Console
+
+    from gaitrun.bench import ask
+
+    master, slave = pty.openpty()
+    monkeypatch.setattr(sys, "stdin", os.fdopen(slave, "r"))
+    asked, answered, typed = threading.Event(), threading.Event(), []
+
+    class Screen(io.StringIO):
+        def write(self, text):
+            asked.set()
+            return super().write(text)
+
+    def other_thread():
+        asked.wait(10)
+        signal.pthread_kill(threading.get_ident(), signal.SIGINT)  # this thread, not the main one
+        if not answered.wait(5):  # the old prompt read on until a line came: type one
+            typed.append(os.write(master, b"n\n"))
+
+    def stop(signum, frame):
+        raise Stopped
+
+    previous = signal.signal(signal.SIGINT, stop)
+    helper = threading.Thread(target=other_thread)
+    helper.start()
+    try:
+        with pytest.raises(Stopped):
+            ask(Console(file=Screen()), "Enable torque and start? [y/N]")
+        assert not typed  # ended by the signal, with no line typed
+    finally:
+        answered.set()
+        helper.join()
+        signal.signal(signal.SIGINT, previous)
+        sys.stdin.close()
+        os.close(master)
