@@ -176,7 +176,7 @@ def _run(args: argparse.Namespace, console: Console) -> int:
 
     with bench.open_port(args, robot) as (port, _vb):  # one virtual bus for the whole campaign with --dry-run
         return run_trials(plan, folder, trials, template, port, console,
-                          ask=(lambda prompt: console.input(escape(prompt))) if pause else None,
+                          ask=(lambda prompt: bench.ask(console, escape(prompt))) if pause else None,
                           confirm=lambda summary: bench.confirm_torque(console, summary),
                           mocap_for=None if plan.mocap is None else
                           lambda gait, cycles: recorder_for(plan.mocap, robot, gait, cycles, dry_run=args.dry_run))
