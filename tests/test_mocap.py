@@ -14,6 +14,7 @@ import threading
 import time
 
 import pytest
+from quick_robot import quick_robot
 from rich.console import Console
 
 from gaitrun.robots import load_robot
@@ -26,6 +27,7 @@ from gaitrun.tracking.natnet_client import NatNetClient
 from gaitrun.tracking.virtual_motive import Options, VirtualMotive, Walk
 
 POS, QUAT = (0.1, 0.05, -0.2), (0.0, 0.38268343, 0.0, 0.92387953)
+HEXAPOD = quick_robot("hexapod")  # its file with 0.3 s ramp minimums: the runs' recordings, seconds sooner
 
 
 def _message(message_id: int, payload: bytes) -> bytes:
@@ -166,7 +168,7 @@ def _one_run(tmp_path) -> tuple:
 def test_dry_run_with_virtual_mocap_analyses_to_the_predicted_bl_per_cycle(tmp_path, capsys):
     from gaitrun.gaits.mechanics.predict import predict
 
-    proc = _gaitrun(["hexapod", "--D", "0.5", "--phi", "0.3", "--dry-run", "--mocap", "virtual", "--cycles", "2",
+    proc = _gaitrun([HEXAPOD, "--D", "0.5", "--phi", "0.3", "--dry-run", "--mocap", "virtual", "--cycles", "2",
                      "--rate", "50", "--noise", "0.2", "-o", str(tmp_path / "runs"), "--json"], tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     reported = json.loads(proc.stdout.splitlines()[-1])["mocap"]  # the run's own final report
@@ -174,7 +176,7 @@ def test_dry_run_with_virtual_mocap_analyses_to_the_predicted_bl_per_cycle(tmp_p
     m = meta["mocap"]
     assert m["connected"] and m["rigid_body"] == "hexapod" and m["frames"] > 100 and m["gaps"] == 0
     assert isinstance(m["clock_offset_s"], float) and (run / "mocap.csv").is_file()
-    out = json.loads(_analysed(["analyze", "hexapod", str(run), "--json"], capsys))
+    out = json.loads(_analysed(["analyze", HEXAPOD, str(run), "--json"], capsys))
     p = predict(load_robot("hexapod"), 0.5, 0.3, phase_offset=meta["gait"]["phase_offset"])
     assert len(out["cycles"]) == 2
     assert out["bl_per_cycle"]["mean"] == pytest.approx(p.bl_per_cycle, rel=0.01)
@@ -182,7 +184,7 @@ def test_dry_run_with_virtual_mocap_analyses_to_the_predicted_bl_per_cycle(tmp_p
 
 
 def test_the_stream_stopping_mid_run_is_a_note_and_the_run_completes(tmp_path):
-    proc = _gaitrun(["quadruped", "--dry-run", "--mocap", "virtual", "--mocap-stop-after", "200", "--cycles", "2",
+    proc = _gaitrun([quick_robot("quadruped"), "--dry-run", "--mocap", "virtual", "--mocap-stop-after", "200", "--cycles", "2",
                      "--rate", "50", "-o", str(tmp_path / "runs"), "--json"], tmp_path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     run, meta = _one_run(tmp_path)
@@ -312,7 +314,7 @@ def test_a_campaign_with_mocap_virtual_analyses_streamed_motion_on_the_model_cur
     well, the streamed value stays the trial's and the take is compared: the same motion agrees, one
     10 % too far is flagged."""
     plan = tmp_path / "c.yaml"
-    plan.write_text("robot: hexapod\nmocap: virtual\ndefaults: {cycles: 2, rate: 50, trials: 1, D: 0.5}\n"
+    plan.write_text(f"robot: {HEXAPOD}\nmocap: virtual\ndefaults: {{cycles: 2, rate: 50, trials: 1, D: 0.5}}\n"
                     "gaits:\n  - {phi: 0.3}\n  - {phi: 0.7}\n")
     folder = tmp_path / "camp"
     proc = _gaitrun(["campaign", "run", str(plan), "--dry-run", "--yes", "--quiet", "-o", str(folder)], tmp_path)
