@@ -35,11 +35,9 @@ def configure(bus: Bus, moving_speed: int = 0, *,
     for spec in bus.specs:
         status_return_level_2(bus, spec)
         changes += restore_torque_limit(bus, spec)  # first: until then an AX-12A flags every reply
-        differ = {}
-        for item, value in eeprom_wanted(spec).items():
-            now = bus.read(spec.id, item)
-            if now != value:
-                differ[item] = (now, value)
+        wanted = eeprom_wanted(spec)
+        held = bus.read_many(spec.id, tuple(wanted))  # one READ of the block that covers them
+        differ = {item: (held[item], value) for item, value in wanted.items() if held[item] != value}
         plans.append((spec, differ, bool(differ) and bus.read_torque([spec.id])[spec.id] != 0))
     releasing = [spec.id for spec, _, release in plans if release]
     if releasing and before_release is not None:
