@@ -309,10 +309,13 @@ PORT_GONE = (serial.SerialException, OSError, termios.error)
 
 
 def test_unplugged_adapter_makes_the_sdk_raise():
-    bus = partial(VirtualBus, MIXED, Faults(unplug_after=0.1))
-    with before_a_timed_fault(bus, 0.1, lambda vb, port: P2.ping(port, 1)[1]) as (vb, port, pinged):
-        assert pinged == COMM_SUCCESS
-        assert vb.unplugged.wait(2)
+    with VirtualBus(MIXED, Faults(unplug_after="packets:2")) as vb:  # once the second packet is in
+        port = open_sdk(vb)
+        assert P2.ping(port, 1)[1] == COMM_SUCCESS
+        writer = GroupSyncWrite(port, P2, 30, 2)
+        writer.addParam(1, [0, 2])
+        writer.txPacket()  # the second packet: no reply is due, the adapter goes
+        assert vb.unplugged.wait(10)
         with pytest.raises(PORT_GONE):
             P2.ping(port, 1)
     with VirtualBus(MIXED) as vb:

@@ -6,11 +6,9 @@ and faults on the host-to-servo direction."""
 from __future__ import annotations
 
 import time
-from functools import partial
 
 import pytest
 from dynamixel_sdk import COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupSyncWrite, PacketHandler
-from raw_sdk import before_a_timed_fault, until_the_fault
 from test_virtual_bus import MIXED, PORT_GONE, open_sdk
 
 from gaitrun.driver import protocol as wire
@@ -236,11 +234,10 @@ def test_lost_torque_off_sync_writes():
         port.closePort()
 
 
-def test_lost_servo_goes_deaf_and_mute_after_its_time():
-    bus = partial(VirtualBus, MIXED, Faults(lost=((XL, 0.2),)))
-    with before_a_timed_fault(bus, 0.2, lambda vb, port: P2.write1ByteTxRx(port, XL, 24, 1)) as (vb, port, wrote):
-        assert wrote == (COMM_SUCCESS, 0)
-        until_the_fault(vb, 0.2)
+def test_lost_servo_goes_deaf_and_mute_once_its_trigger_comes():
+    with VirtualBus(MIXED, Faults(lost=((XL, "packets:1"),))) as vb:  # lost once the first packet is answered
+        port = open_sdk(vb)
+        assert P2.write1ByteTxRx(port, XL, 24, 1) == (COMM_SUCCESS, 0)
         assert P2.ping(port, XL)[1] == COMM_RX_TIMEOUT
         writer = GroupSyncWrite(port, P2, 24, 1)
         writer.addParam(XL, [0])
