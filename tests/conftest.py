@@ -22,7 +22,8 @@ A test waits on the wall clock only where real time is what it is about:
 - the virtual servos' motion and faults, simulated on the wall clock: test_replay_plot's recording
   (servos following the commands in time), the fault suite's ``--unplug-after``, ``--lose`` and
   ``--hardware-error`` (timed faults, until the virtual bus's event triggers), test_bus's and
-  test_virtual_bus's motion, test_virtual_firmware (in-process runs put faults on the simulated
+  test_virtual_bus's motion and its fault timed in seconds (the seconds trigger itself,
+  raw_sdk.before_a_timed_fault), test_virtual_firmware (in-process runs put faults on the simulated
   clock's time line instead: ``call_at``);
 - the scheduler's own timing is tested on a SimulatedClock (test_scheduler), never on the wall clock.
 """
@@ -240,12 +241,16 @@ def _timeouts_on_the_emulators_events():
             return True
         return vb.stats["bytes_in"] >= sent[vb.port] and vb.drain(timeout=SETTLED_CHECK_S) and delivered(port, vb)
 
-    def in_transit(port, vb: VirtualBus) -> bool:
-        """After the wall-clock limit: whether a reply turned up once the emulator (and the kernel's
-        pty worker, both ways) got the CPU; waits up to EMULATOR_BUSY_LIMIT_S for that."""
+    def until_settled(port, vb: VirtualBus) -> None:
+        """Wait (up to EMULATOR_BUSY_LIMIT_S) until the emulator, and the kernel's pty worker both
+        ways, got the CPU and :func:`settled` holds."""
         deadline = time.monotonic() + EMULATOR_BUSY_LIMIT_S
         while not settled(port, vb) and time.monotonic() < deadline:
             select.select([port.ser.fileno()], [], [], 0.01)
+
+    def in_transit(port, vb: VirtualBus) -> bool:
+        """After the wall-clock limit: whether a reply turned up once the emulator got the CPU."""
+        until_settled(port, vb)
         return port.ser.in_waiting > 0
 
     def is_packet_timeout(port) -> bool:
@@ -269,10 +274,9 @@ def _timeouts_on_the_emulators_events():
         vb = serving.get(port.port_name)
         if vb is None or port.ser is None or not port.ser.is_open:
             return discard(port, max_s)
-        dropped, deadline = 0, time.monotonic() + EMULATOR_BUSY_LIMIT_S
+        dropped = 0
         while True:
-            while not settled(port, vb) and time.monotonic() < deadline:
-                select.select([port.ser.fileno()], [], [], 0.01)
+            until_settled(port, vb)
             waiting = port.ser.in_waiting
             if not waiting:
                 return dropped
