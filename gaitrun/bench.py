@@ -123,15 +123,24 @@ def confirm_torque(console: Console, summary: str, question: str = "Enable torqu
 SIGNAL_SLICE_S = 0.1  # how long a prompt waits at a time for the line (a stop signal is handled between)
 
 
-def _typed_line(fd: int) -> str:
-    """The line typed at the terminal ``fd``, waited for in SIGNAL_SLICE_S slices. A stop signal
-    is handled by Python in the main thread, but the kernel may hand it to another thread of the
-    process (numpy's OpenBLAS starts one): a read blocked in the main thread then goes on, and a
-    Ctrl-C at the prompt did nothing until Enter. Between slices the signal's handler runs. The
-    line is read from the terminal itself (one line per read), so lines typed ahead stay there."""
-    while not select.select([fd], [], [], SIGNAL_SLICE_S)[0]:
-        pass
-    return os.read(fd, 4096).decode(errors="replace")
+def _answer_line(fd: int) -> str:
+    """The next line on ``fd`` (a terminal or a script's pipe), waited for in SIGNAL_SLICE_S
+    slices; "" at end of input. A stop signal is handled by Python in the main thread, but the
+    kernel may hand it to another thread of the process (numpy's OpenBLAS starts one): a read
+    blocked in the main thread then goes on, and a Ctrl-C or SIGTERM at the prompt did nothing
+    until a line came. Between slices the signal's handler runs. The line is read from the
+    descriptor itself, a terminal's line per read and a pipe's byte by byte, so the lines a script
+    sent ahead stay for the next question (sys.stdin's buffer would swallow them)."""
+    per_read = 4096 if os.isatty(fd) else 1
+    line = b""
+    while not line.endswith(b"\n"):
+        while not select.select([fd], [], [], SIGNAL_SLICE_S)[0]:
+            pass
+        chunk = os.read(fd, per_read)
+        if not chunk:
+            break
+        line += chunk
+    return line.decode(errors="replace")
 
 
 def warn_torque_found_on(bus, names: dict[int, str], what: str = "") -> list[int]:
@@ -169,7 +178,7 @@ def release(bus, names: dict[int, str]) -> None:
 def ask(console: Console, question: str) -> str:
     """One line from stdin after printing ``question`` (EOF: an error, never a silent default)."""
     console.print(question, end=" ", highlight=False)
-    line = _typed_line(sys.stdin.fileno()) if sys.stdin.isatty() else sys.stdin.readline()
+    line = _answer_line(sys.stdin.fileno())
     if not line:
         raise GaitrunError(f"no answer to {question.strip()!r}: stdin closed")
     if not sys.stdin.isatty():

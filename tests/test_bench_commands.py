@@ -119,14 +119,27 @@ class Stopped(Exception):
     """What the test's stop-signal handler raises (the runner's raises its own)."""
 
 
-def test_a_stop_signal_given_to_another_thread_still_ends_the_prompt(monkeypatch):
-    """The kernel may hand a Ctrl-C to any thread of the process (numpy's OpenBLAS starts one): the
-    prompt before torque on still ends with the signal's handler, not at the next Enter (a read blocked
-    in the main thread is not interrupted by a signal another thread took; 1 busy-loop suite run in 10
-    waited 60 s at "Enable torque and start?")."""
-    import io
+def _stdin_of(kind: str) -> tuple[int, int]:
+    """(the fd the test writes answers to, the fd the prompt reads): a terminal or a script's pipe."""
     import os
     import pty
+
+    if kind == "terminal":
+        master, slave = pty.openpty()
+        return master, slave
+    read_end, write_end = os.pipe()
+    return write_end, read_end
+
+
+@pytest.mark.parametrize("kind", ["terminal", "pipe"])
+def test_a_stop_signal_given_to_another_thread_still_ends_the_prompt(monkeypatch, kind):
+    """The kernel may hand a Ctrl-C or SIGTERM to any thread of the process (numpy's OpenBLAS starts
+    one): a prompt still ends with the signal's handler, not at the next line, whether a person types
+    at a terminal or a script answers through a pipe (a read blocked in the main thread is not
+    interrupted by a signal another thread took; busy-loop suite runs saw a 60 s wait at "Enable torque
+    and start?" on a terminal, and `setup` outlive SIGTERM at a piped prompt)."""
+    import io
+    import os
     import signal
     import sys
     import threading
@@ -135,8 +148,8 @@ def test_a_stop_signal_given_to_another_thread_still_ends_the_prompt(monkeypatch
 
     from gaitrun.bench import ask
 
-    master, slave = pty.openpty()
-    monkeypatch.setattr(sys, "stdin", os.fdopen(slave, "r"))
+    writer, reader = _stdin_of(kind)
+    monkeypatch.setattr(sys, "stdin", os.fdopen(reader, "r"))
     asked, answered, typed = threading.Event(), threading.Event(), []
 
     class Screen(io.StringIO):
@@ -148,7 +161,7 @@ def test_a_stop_signal_given_to_another_thread_still_ends_the_prompt(monkeypatch
         asked.wait(10)
         signal.pthread_kill(threading.get_ident(), signal.SIGINT)  # this thread, not the main one
         if not answered.wait(5):  # the old prompt read on until a line came: type one
-            typed.append(os.write(master, b"n\n"))
+            typed.append(os.write(writer, b"n\n"))
 
     def stop(signum, frame):
         raise Stopped
@@ -165,4 +178,40 @@ def test_a_stop_signal_given_to_another_thread_still_ends_the_prompt(monkeypatch
         helper.join()
         signal.signal(signal.SIGINT, previous)
         sys.stdin.close()
-        os.close(master)
+        os.close(writer)
+
+
+@pytest.mark.parametrize("kind", ["terminal", "pipe"])
+def test_answers_sent_ahead_stay_for_the_next_question(monkeypatch, kind):
+    """A script that pipes all its answers at once, or a person who types ahead, gets each line
+    used by one question in order, and the end of input is an error, not an empty answer."""
+    import io
+    import os
+    import sys
+
+    from rich.console import Console
+
+    from gaitrun.bench import ask
+
+    writer, reader = _stdin_of(kind)
+    monkeypatch.setattr(sys, "stdin", os.fdopen(reader, "r"))
+    console = Console(file=io.StringIO())
+    try:
+        os.write(writer, b"first\n")
+        if kind == "pipe":  # a terminal hands over a line per read; a pipe may hold several
+            os.write(writer, b"second\nthird\n")
+        assert ask(console, "one?") == "first"
+        if kind == "terminal":
+            os.write(writer, b"second\n")
+            os.write(writer, b"third\n")
+        assert ask(console, "two?") == "second"
+        assert ask(console, "three?") == "third"
+        if kind == "pipe":
+            os.close(writer)
+            writer = None
+            with pytest.raises(GaitrunError, match="no answer to 'four\\?': stdin closed"):
+                ask(console, "four?")
+    finally:
+        sys.stdin.close()
+        if writer is not None:
+            os.close(writer)
