@@ -1,10 +1,10 @@
 """Readback (present.csv) and health polling in the slack between a run's ticks.
 
 The scheduler offers the time left before the next deadline to :meth:`SlackPoller.__call__`.
-A read is made only when it fits (1.5 x the typical cost of a successful read of its kind: the
-median of the last five, seeded with the wire budget's, so one slow read under load cannot defer
-every later one); one that does not fit waits for a slot with more slack (``reads_deferred``,
-reported once), and no read is ever made blocking. Health is read in pieces that fit a slot: one
+A read is made only when it fits (1.5 x the typical cost of a successful read of its kind,
+:class:`ReadCost`: one slow read under load does not defer every later one, and a cost learnt under
+a load that passed is forgotten while the reads wait); one that does not fit waits for a slot with
+more slack (``reads_deferred``, reported once), and no read is ever made blocking. Health is read in pieces that fit a slot: one
 servo per slot, a round of every servo started at ``health_hz`` and completed over the following
 slots (the wire budget, :func:`gaitrun.runner.preflight.health_shortfall`, says when they cannot fit).
 """
@@ -29,6 +29,7 @@ from gaitrun.runner.scheduler import READ_SLACK_FACTOR
 
 LOST_AFTER_S = 2.0  # a servo failing every read for this long (and at least LOST_MIN_READS reads) is lost
 LOST_MIN_READS = 3
+RELEARN_S = 1.0  # a kind of read waiting for slack this long gives one learnt cost back to the seed (ReadCost)
 
 
 class ServoLost(ServoError):
@@ -42,10 +43,13 @@ class ServoLost(ServoError):
 class ReadCost:
     """The typical duration of a successful read of one kind: the median of the last five, seeded
     with three of ``seed_s`` (the wire budget's), so an isolated slow read is ignored and three in a
-    row are believed."""
+    row are believed. A kind that waits for slack makes no reads to learn from, so while it waits,
+    each RELEARN_S gives one learnt sample back to the seed (:meth:`waited`): a cost learnt under a
+    load that has passed does not stop that kind of read for the rest of the run."""
 
     seed_s: float
     recent: deque = field(init=False)
+    waiting_since: float | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
         self.recent = deque([self.seed_s] * 3, maxlen=5)
@@ -53,6 +57,19 @@ class ReadCost:
     @property
     def typical(self) -> float:
         return statistics.median(self.recent)
+
+    def took(self, seconds: float) -> None:
+        """A successful read took ``seconds``."""
+        self.recent.append(seconds)
+        self.waiting_since = None
+
+    def waited(self, now: float) -> None:
+        """A due read did not fit at ``now``."""
+        if self.waiting_since is None:
+            self.waiting_since = now
+        elif now - self.waiting_since >= RELEARN_S:
+            self.recent.append(self.seed_s)
+            self.waiting_since = now
 
 
 class SlackPoller:
@@ -122,6 +139,7 @@ class SlackPoller:
         if budget >= READ_SLACK_FACTOR * cost.typical:
             return True
         self.reads_deferred += 1
+        cost.waited(self.clock())
         if self.reads_deferred == 1:
             self.log.event("reads_deferred", f"a read takes {cost.typical * 1e3:.1f} ms but only "
                            f"{budget * 1e3:.1f} ms are free between ticks: reads wait for slack (set the FTDI "
@@ -137,7 +155,7 @@ class SlackPoller:
         """``read()``, keeping the typical cost of a successful read (timeouts are failures, not cost)."""
         t = self.clock()
         out = read()
-        cost.recent.append(self.clock() - t)
+        cost.took(self.clock() - t)
         return out
 
     def read_pose(self, required: bool) -> np.ndarray:
@@ -181,16 +199,22 @@ class SlackPoller:
             self.read_errors += 1
             self.log.event("health_failed", str(err))
             self._read_failed(err)
+        else:
+            self._silent_since.pop(servo_id, None)
+            self.health_reads += 1
+            if health.errors:
+                raise ServoHardwareError(health.id, "health", list(health.errors),
+                                         name=self.robot.servo_names.get(health.id, ""))
+            self._round_health.append(health)
+        if not self._round:
+            self._end_round()
+
+    def _end_round(self) -> None:
+        """Show and log what a finished round read (its failed pieces were logged as they failed; a
+        round whose last servo failed once ended unshown, and the display said "max –" all run)."""
+        if not self._round_health:
             return
-        self._silent_since.pop(servo_id, None)
-        self.health_reads += 1
-        if health.errors:
-            raise ServoHardwareError(health.id, "health", list(health.errors),
-                                     name=self.robot.servo_names.get(health.id, ""))
-        self._round_health.append(health)
-        if self._round:
-            return
-        self.health_rounds += 1
+        self.health_rounds += len(self._round_health) == len(self.ids)  # counted: rounds of every servo
         hot = max(self._round_health, key=lambda h: h.temperature)
         low = min(self._round_health, key=lambda h: h.voltage)
         self.state.hottest = f"{hot.temperature:.0f} °C {servo_name(hot.id, self.robot.servo_names)}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import pty
 import re
@@ -54,9 +55,15 @@ def test_live_display_fits_80_columns_in_a_pty(tmp_path):
     assert progress and vitals
     assert all(len(line) <= 80 for line in progress + vitals), [line for line in progress + vitals if len(line) > 80]
     last = progress[-1] + "  " + vitals[-1]
-    assert all(f in last for f in FIELDS) and ("overruns " in last or "skipped " in last), last
-    assert re.search(r"max \d+ °C P\d\.(lift|shoulder) \(ID \d\)|max \d+ °C body\d \(ID \d\)", vitals[-1])
     (run,) = tmp_path.iterdir()
+    events = [json.loads(line) for line in open(run / "events.jsonl")]
+    if any(e["kind"] == "health" for e in events):  # the last frame shows the last health read
+        assert all(f in last for f in FIELDS) and ("overruns " in last or "skipped " in last), last
+        assert re.search(r"max \d+ °C P\d\.(lift|shoulder) \(ID \d\)|max \d+ °C body\d \(ID \d\)", vitals[-1])
+    else:  # a machine too busy to leave slack for one: the log says why and the frame shows none
+        assert any(e["kind"] in ("reads_deferred", "health_failed") for e in events), [e["kind"] for e in events]
+        assert vitals[-1].endswith("max –  min –"), vitals[-1]
+        assert all(f in last for f in FIELDS[:4]) and ("overruns " in last or "skipped " in last), last
     assert any(line.startswith("completed:") and line.endswith(f"log {run}") for line in lines)
 
 

@@ -406,6 +406,76 @@ def test_one_slow_read_does_not_defer_every_later_readback(tmp_path):
     assert poller.readback_reads >= 38 and poller.reads_deferred == 0  # 20 Hz for 2 s (less the slow read's time)
 
 
+def test_reads_deferred_by_a_passing_load_come_back(tmp_path):
+    """Three slow health reads in a row (a busy machine for a moment) teach a cost that no slot
+    fits; with no read made, nothing could unlearn it, and the run read no health to its end (the
+    display said "max –" to the last frame): while the reads wait, the learnt costs give way to
+    the wire budget's, one per RELEARN_S, and health is read again once the load has passed."""
+    from gaitrun.driver.bus import Health
+    from gaitrun.runner.display import RunState
+    from gaitrun.runner.runlog import RunLog
+    from gaitrun.runner.slack_poller import RELEARN_S, SlackPoller
+
+    robot = load_robot("hexapod")
+    now, costs, polled = [100.0], iter([0.030] * 3), []
+
+    class Bus:
+        def read_health(self, ids):
+            polled.append(now[0])
+            now[0] += next(costs, 0.001)  # three slow reads, then 1 ms each
+            return [Health(i, "XL-320", 2.0, 7.4, 30 + i, ()) for i in ids]
+
+    log = RunLog(tmp_path, robot.name, {})
+    state = RunState()
+    poller = SlackPoller(Bus(), robot, log, state, readback_hz=0.0, health_hz=1.0, clock=lambda: now[0],
+                         health_cost_s=0.001)
+    poller.start()
+    for _ in range(1000):  # 10 s of 100 Hz ticks with 8 ms of slack each
+        poller(0.008)
+        now[0] += 0.01
+    slow, later = polled[:3], polled[3:]
+    # the third slow read (30 ms), the next tick's wait (10 ms), then three learnt costs forgotten
+    assert later[0] - slow[-1] == pytest.approx(0.03 + 0.01 + 3 * RELEARN_S, abs=0.011)
+    assert poller.health_rounds >= 6 and len(later) >= 6 * len(robot.joints)  # then every round again
+    assert state.hottest == f"{30 + robot.joints[-1].id} °C {robot.joints[-1].name} (ID {robot.joints[-1].id})"
+
+
+def test_a_health_round_whose_last_servo_fails_still_shows_the_others(tmp_path):
+    """A round's pieces are one servo per slot: when the last servo's read failed, the round ended
+    unshown and unlogged (a busy machine's timeouts left the display at "max –"); now the servos
+    read are shown and logged, and only a round of every servo counts in ``health_rounds``."""
+    from gaitrun.driver.bus import Health
+    from gaitrun.driver.bus_errors import ServoTimeout
+    from gaitrun.runner.display import RunState
+    from gaitrun.runner.runlog import RunLog
+    from gaitrun.runner.slack_poller import SlackPoller
+
+    robot = load_robot("hexapod")
+    last = robot.joints[-1].id
+
+    class Bus:
+        def read_health(self, ids):
+            (i,) = ids
+            if i == last:
+                raise ServoTimeout(i, "health", "no status packet")
+            return [Health(i, "XL-320", 2.0, 7.0 + i / 100, 30 + i, ())]
+
+    log = RunLog(tmp_path, robot.name, {})
+    state = RunState()
+    poller = SlackPoller(Bus(), robot, log, state, readback_hz=0.0, health_hz=1.0, clock=lambda: 100.0)
+    poller.start()
+    for _ in range(len(robot.joints)):
+        poller(0.008)
+    hottest = max((j for j in robot.joints if j.id != last), key=lambda j: j.id)
+    coolest = min(robot.joints, key=lambda j: j.id)
+    assert state.hottest == f"{30 + hottest.id} °C {hottest.name} (ID {hottest.id})"
+    assert state.lowest_voltage == f"{7.0 + coolest.id / 100:.1f} V {coolest.name} (ID {coolest.id})"
+    assert poller.health_rounds == 0 and poller.read_errors == 1
+    events = [json.loads(line) for line in open(log.path / "events.jsonl")]
+    assert [e["kind"] for e in events] == ["health_failed", "health"]
+    assert events[1]["servos"] == len(robot.joints) - 1
+
+
 def test_meta_has_the_utc_time_of_the_first_gait_tick(tmp_path):
     from datetime import datetime, timedelta
 
