@@ -178,7 +178,12 @@ def release(bus, names: dict[int, str]) -> None:
 def ask(console: Console, question: str) -> str:
     """One line from stdin after printing ``question`` (EOF: an error, never a silent default)."""
     console.print(question, end=" ", highlight=False)
-    line = _answer_line(sys.stdin.fileno())
+    try:
+        fd = sys.stdin.fileno()
+    except (AttributeError, OSError):  # not a file (a notebook's or a test's stdin): nothing to wait on
+        line = sys.stdin.readline()
+    else:
+        line = _answer_line(fd)
     if not line:
         raise GaitrunError(f"no answer to {question.strip()!r}: stdin closed")
     if not sys.stdin.isatty():
