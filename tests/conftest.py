@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import compileall
 import contextlib
+import gc
 import os
 import select
 import stat
@@ -54,6 +55,19 @@ from gaitrun.runner.scheduler import SimulatedClock
 @pytest.fixture(autouse=True)
 def _private_config_home(tmp_path_factory, monkeypatch):
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path_factory.mktemp("config")))
+
+
+@pytest.fixture(autouse=True)
+def _the_sessions_objects_frozen():
+    """Each test starts with the objects its worker already holds frozen (gc.freeze: moved out of
+    the collector's reach, in constant time), as a gaitrun process holds few. A run collects its
+    set-up's garbage before torque on, then freezes what is left and unfreezes it at its end
+    (runner/experiment.py); in a worker that full collection walked every module, test item and
+    figure of the session, 0.15 s a run and 11 s of CPU over the suite, for a heap no gaitrun
+    process has. What a test leaves frozen is collected after the next run's unfreeze (a worker
+    peaks ~80 MB higher: benchmarks/README.md). Unfreezing after each test and collecting there
+    cost more CPU than it saved."""
+    gc.freeze()
 
 
 CROSS_PROCESS_PTY_LATENCY_MS = f"{raw_sdk.LATENCY_MS:g}"  # the reply latency a gaitrun process allows its virtual bus
