@@ -47,6 +47,7 @@ import serial
 from dynamixel_sdk import PortHandler
 from simulated import runs_on_a_simulated_clock
 
+from gaitrun.cli import one_blas_thread
 from gaitrun.driver import sdk_link
 from gaitrun.driver.virtual import VirtualBus
 from gaitrun.runner.scheduler import SimulatedClock
@@ -95,7 +96,10 @@ def pytest_configure(config):
     session keeps byte code as Python does by default (``__pycache__`` beside the sources, ignored
     by git): gaitrun is compiled once before the workers start, and every later process reads it.
     (A PYTHONPYCACHEPREFIX folder instead was slower: every process then compiles the standard
-    library and numpy afresh there, as their own byte code is looked for in that folder only.)"""
+    library and numpy afresh there, as their own byte code is looked for in that folder only.)
+    First, numpy's BLAS gets one thread in every process of the session, as in a command's
+    (gaitrun/cli.py, :func:`one_blas_thread`): 5 workers on 2 cores each spun a second thread."""
+    one_blas_thread()  # the workers (started after this) load numpy as a command's process does
     if not os.environ.get("PYTHONDONTWRITEBYTECODE") or os.environ.get("PYTEST_XDIST_WORKER"):
         return  # byte code is kept already, or this is a worker of a session that set it up
     del os.environ["PYTHONDONTWRITEBYTECODE"]

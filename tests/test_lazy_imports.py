@@ -75,3 +75,27 @@ def test_a_dry_run_without_motion_capture_loads_no_scipy_and_no_mocap(tmp_path):
     loaded = loaded_after(code, quick_robot("hexapod"), "--dry-run", "--cycles", "1", "--freq", "1", "--quiet",
                           "-o", str(tmp_path), heavy=("scipy", "matplotlib", "pandas", *mocap))
     assert loaded == []
+
+
+def _threads_after_a_command(env_value: str | None) -> int:
+    """The threads of a fresh interpreter after `gaitrun predict hexapod --json` ran in it, with
+    OPENBLAS_NUM_THREADS unset or set to ``env_value``."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if env_value is not None:
+        env["OPENBLAS_NUM_THREADS"] = env_value
+    code = ("import contextlib, io, os\nfrom gaitrun.cli import main\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n    assert main(['predict', 'hexapod', '--json']) == 0\n"
+            "import numpy\nprint(len(os.listdir('/proc/self/task')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
+    return int(out.splitlines()[-1])
+
+
+def test_a_command_runs_numpy_with_one_blas_thread_unless_the_user_chose():
+    """OpenBLAS starts a thread per core, which only spins for the model's small matrices and
+    competes with the runner's ticks on a 2-core bench computer: a command asks for one, and a
+    user's own OPENBLAS_NUM_THREADS is kept (2: one thread more)."""
+    own = _threads_after_a_command(None)
+    assert own == _threads_after_a_command("1")
+    assert _threads_after_a_command("2") == own + 1
