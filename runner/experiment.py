@@ -179,6 +179,7 @@ class Experiment:
         self._ticks_before_gait = 0
         self._display_every = max(1, int(options.rate_hz // 25))  # gait ticks between display updates
         self._display_t: float | None = None  # the gait tick whose display update waits for the slack
+        self._last_gait_t: float | None = None  # the gait's last tick (its figures show with the next stage)
 
     @property
     def current(self):
@@ -565,7 +566,7 @@ class Experiment:
         path, ``setpoint`` -> ``writer``, would send at this phase) and sent with one write; the
         ticks.csv row is queued (written in the slack, :meth:`_idle`); the display now and then."""
         phase_c = (self._omega * t) % TWO_PI
-        self._last_phase = phase_c
+        self._last_phase, self._last_gait_t = phase_c, t
         ok = self._send_frame(self._frames[bisect.bisect_right(self._breaks, phase_c) - 1])
         self._current = None  # the gait's pose at _last_phase
         pending = self.recorder.pending
@@ -586,8 +587,12 @@ class Experiment:
         shows with the next stage, not as a cycle of its own). In the slack after a tick
         (:meth:`_idle`): the update's lateness p99 over 500 ticks and a redraw cost hundreds of µs."""
         self._display_t = None
-        st = self.display.state
         self.display.refresh()
+        self._update_gait_state(t)
+
+    def _update_gait_state(self, t: float) -> None:
+        """The display's figures as of the gait tick at ``t`` (drawn by the next redraw)."""
+        st = self.display.state
         st.bus_errors = self.bus_errors
         st.cycles_done = min(self.gait.freq_hz * t, self.opt.cycles)
         if self.display.enabled:
@@ -643,6 +648,9 @@ class Experiment:
                   should_stop=(lambda: self.interrupts > 0) if interruptible else (lambda: False))
 
     def _stage(self, stage: str) -> None:
+        if self.display.state.stage == "gait" and self._last_gait_t is not None:
+            self._update_gait_state(self._last_gait_t)  # the next stage shows the gait's last tick, even
+            self._display_t = None  # when no update found slack (a busy machine's said "cycle 0.5/1")
         self.display.state.stage = stage
         self.display.refresh(force=True)
         if self.log is not None:

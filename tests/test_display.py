@@ -179,3 +179,25 @@ def test_the_display_redraws_in_the_slack_and_in_a_tick_only_when_overdue(tmp_pa
     gait = [t for t, _, stage in draws if stage == "gait"]
     gaps = np.diff(gait)
     assert len(gait) >= 5 and gaps.min() >= OVERDUE_S - 1e-9 and gaps.max() < OVERDUE_S + 0.05
+
+
+def test_the_next_stage_shows_the_gaits_last_figures_when_no_update_found_slack(tmp_path, monkeypatch, capsys,
+                                                                               simulated_runs):
+    """Beside busy processes no redraw fitted the slack: the gait's figures were last updated in a
+    tick when overdue (every OVERDUE_S), and the ramp out's first frame said "cycle 0.5/1" after a
+    whole cycle. The update that waited for the slack is made when the stage changes, so the ramp
+    out shows the gait's last tick: cycle 3.0/3."""
+    shown = []
+    refresh = RunDisplay.refresh
+
+    def drawn(self, force=False):
+        if force:
+            shown.append((self.state.stage, f"{self.state.cycles_done:.1f}"))
+        refresh(self, force)
+
+    monkeypatch.setattr(RunDisplay, "refresh", drawn)
+    monkeypatch.setattr(RunDisplay, "fits", lambda self, until: False)
+    from gaitrun.cli import main
+
+    assert main(["quadruped", "--dry-run", "--cycles", "3", "--freq", "0.5", "--rate", "100", "-o", str(tmp_path)]) == 0
+    assert ("ramp_out", "3.0") in shown, shown
