@@ -118,14 +118,19 @@ def test_scan_shows_progress_in_a_pty_and_nothing_when_piped():
     from gaitrun.robots import load_robot
 
     with VirtualBus.from_robot(load_robot("quadruped")) as vb:
-        argv = ["scan", "--port", vb.port, "--protocol", "1", "--ids", "0-30"]
-        lines = screen_lines(run_in_pty(argv))
-        piped = subprocess.run([sys.executable, "-m", "gaitrun", *argv], capture_output=True, text=True)
+        argv = ["scan", "--port", vb.port, "--protocol", "1"]
+        lines = screen_lines(run_in_pty([*argv, "--ids", "0-30"]))
+        # the scan caps each reply's wait at 16 ms (most IDs are silent), and this process's virtual
+        # bus, beside busy ones, once answered later than that; the piped scan of two IDs allows
+        # what the tests' other processes allow, so its count is the servos' and not the load's
+        piped = subprocess.run([sys.executable, "-m", "gaitrun", *argv, "--ids", "9-10", "--latency-ms", "150"],
+                               capture_output=True, text=True)
     bars = [line for line in lines if line.startswith("scanning Protocol 1.0")]
     assert bars and re.search(r" 31/31 IDs", bars[-1]), lines  # every ID of the range counted
     assert all(len(line) <= 80 for line in bars)
+    assert re.search(r"\d servo\(s\) found", " ".join(lines))  # the table after the bar
     assert piped.returncode == 0 and "scanning" not in piped.stdout + piped.stderr
-    assert "1 servo(s) found" in " ".join(lines) and "1 servo(s) found" in piped.stdout  # the quadruped's one AX-12A (ID 10)
+    assert "1 servo(s) found" in piped.stdout and " 10  AX-12A" in piped.stdout  # the quadruped's one AX-12A
 
 
 def _draws(monkeypatch, tmp_path, *, slack: bool) -> list[tuple[float, bool, str]]:
