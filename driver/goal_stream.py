@@ -16,8 +16,6 @@ import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
-import numpy as np
-
 from gaitrun.driver.bus_errors import AdapterUnplugged, PortStalled
 from gaitrun.driver.sdk_link import FINISH_PACKET_S, PORT_ERRORS, SdkLink, log, write_waiting
 from gaitrun.driver.servos import ServoSpec, by_protocol
@@ -157,10 +155,11 @@ class GoalWriter:
     def _packets(self, ticks):
         """Each protocol's packet for ``ticks`` (ints, one per servo of ``ids``: a list or an integer
         numpy array), clipped to the servos' limits (updated in place)."""
-        if isinstance(ticks, np.ndarray):
-            if ticks.shape != (len(self.ids),):
-                raise ValueError(f"expected {len(self.ids)} goal ticks (IDs {self.ids}), got shape {ticks.shape}")
-            ticks = ticks.astype(np.int64).tolist()
+        shape = getattr(ticks, "shape", None)  # a numpy array (numpy is not imported for a list's sake)
+        if shape is not None:
+            if shape != (len(self.ids),):
+                raise ValueError(f"expected {len(self.ids)} goal ticks (IDs {self.ids}), got shape {shape}")
+            ticks = ticks.astype("int64").tolist()
         elif len(ticks) != len(self.ids):
             raise ValueError(f"expected {len(self.ids)} goal ticks (IDs {self.ids}), got {len(ticks)}")
         for index, limits, packet in self.groups:

@@ -2,26 +2,32 @@
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 from types import MappingProxyType
-from typing import Mapping
-
-import numpy as np
+from typing import TYPE_CHECKING, Mapping
 
 from gaitrun.driver.models import ServoModel
 from gaitrun.driver.protocol import Protocol
 from gaitrun.errors import GaitParameterError
 
+if TYPE_CHECKING:
+    import numpy as np
+
+# numpy is imported where angles come as arrays, not at module level: a robot file loads and is
+# checked without it, so a bench command (torque, read, scan) or a virtual bus process starts
+# without numpy's import (~0.13 s of CPU).
+
 
 def check_hildebrand(D: float | None = None, phi: float | None = None) -> None:
     """The one check of the Hildebrand parameters' domains (those given): D in (0, 1),
     Phi_lat in [0, 1); GaitParameterError (a GaitError, exit 2) otherwise (robot files, gaits and the model all call it)."""
-    if D is not None and not (np.isfinite(D) and 0.0 < D < 1.0):
+    if D is not None and not (math.isfinite(D) and 0.0 < D < 1.0):
         raise GaitParameterError(f"duty factor D must be within (0, 1), got {D:g}")
-    if phi is not None and not (np.isfinite(phi) and 0.0 <= phi < 1.0):
+    if phi is not None and not (math.isfinite(phi) and 0.0 <= phi < 1.0):
         raise GaitParameterError(f"lateral phase lag phi must be within [0, 1), got {phi:g}")
 
 
@@ -152,6 +158,8 @@ def tick_affine(servo: ServoModel, zero_offset_deg: float, direction: int) -> tu
 
 def servo_ticks(servo: ServoModel, zero_offset_deg: float, direction: int, angle_deg):
     """Joint-frame degrees to servo ticks, unrounded (numpy arrays too)."""
+    import numpy as np
+
     bias, scale = tick_affine(servo, zero_offset_deg, direction)
     return bias + scale * np.asarray(angle_deg, dtype=float)
 
@@ -166,8 +174,8 @@ def limits_off_scale(servo: ServoModel, zero_offset_deg: float, direction: int,
                      limits_deg: tuple[float, float]) -> str | None:
     """Why joint limits cannot be servo positions with this zero offset (they map outside
     0..max_tick by more than half a tick), or None."""
-    ticks = servo_ticks(servo, zero_offset_deg, direction, np.asarray(limits_deg, dtype=float))
-    lo, hi = float(ticks.min()), float(ticks.max())
+    bias, scale = tick_affine(servo, zero_offset_deg, direction)
+    lo, hi = sorted(bias + scale * float(x) for x in limits_deg)  # servo_ticks of the two, in floats
     if lo < -0.5 or hi > servo.max_tick + 0.5:
         return (f"with zero_offset_deg {zero_offset_deg:g} the limits map to ticks {round(lo)}..{round(hi)}, "
                 f"outside 0..{servo.max_tick}")
@@ -212,17 +220,22 @@ class Joint:
 
     def to_ticks(self, angle_deg):
         """Joint-frame degrees to integer ticks (rounded, not clamped: limits are checked upstream)."""
+        import numpy as np
+
         return np.rint(servo_ticks(self.servo, self.zero_offset_deg, self.direction, angle_deg)).astype(np.int64)
 
     def to_deg(self, ticks):
         """Integer ticks to joint-frame degrees."""
+        import numpy as np
+
         servo_deg = self.servo.tick_to_deg(np.asarray(ticks, dtype=float))
         return (servo_deg - self.zero_offset_deg) * self.direction
 
     @property
     def tick_limits(self) -> tuple[int, int]:
         """The joint limits in ticks, ordered (low, high) whatever the direction."""
-        a, b = (int(t) for t in self.to_ticks(np.array(self.limits_deg)))
+        bias, scale = tick_affine(self.servo, self.zero_offset_deg, self.direction)
+        a, b = (round(bias + scale * float(x)) for x in self.limits_deg)  # to_ticks: both round half to even
         return (min(a, b), max(a, b))
 
 
@@ -236,15 +249,21 @@ class TickMap:
 
     @classmethod
     def of(cls, joints) -> "TickMap":
+        import numpy as np
+
         bias, scale = zip(*(tick_affine(j.servo, j.zero_offset_deg, j.direction) for j in joints))
         return cls(np.array(bias), np.array(scale))
 
     def raw(self, angles_deg) -> np.ndarray:
         """Unrounded ticks of ``angles_deg`` (..., n_joints)."""
+        import numpy as np
+
         return self.bias + self.scale * np.asarray(angles_deg)
 
     def ticks(self, angles_deg) -> np.ndarray:
         """Integer ticks (rounded, not clamped), as :meth:`Joint.to_ticks` of each joint."""
+        import numpy as np
+
         return np.rint(self.raw(angles_deg)).astype(np.int64)
 
 

@@ -8,10 +8,7 @@ import time
 from dataclasses import dataclass
 from typing import Sequence
 
-import numpy as np
-
 from gaitrun.errors import ArgumentError, GaitrunError
-from gaitrun.runner.ramp import ramp_duration, ramp_pose
 
 
 def select(robot, names: Sequence[str] | None):
@@ -115,6 +112,10 @@ def ramp_to(bus, joint, target_deg: float, speed_dps: float, rate_hz: float = 50
             clock=time.monotonic, sleep=time.sleep) -> tuple[float, float]:
     """Raised-cosine move of one joint from where it is to ``target_deg`` (within its limits),
     peak speed ``speed_dps``; torque must be on. Returns (start deg, duration s)."""
+    import numpy as np  # here, not at the top: reading and torque commands start without numpy
+
+    from gaitrun.runner.ramp import ramp_duration, ramp_pose
+
     check_within_limits(joint, target_deg)
     start = read_angles(bus, [joint])[0].angle_deg
     duration = ramp_duration(np.array([start]), np.array([target_deg]), speed_dps, 0.0)

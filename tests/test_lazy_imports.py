@@ -99,3 +99,16 @@ def test_a_command_runs_numpy_with_one_blas_thread_unless_the_user_chose():
     own = _threads_after_a_command(None)
     assert own == _threads_after_a_command("1")
     assert _threads_after_a_command("2") == own + 1
+
+
+def test_a_bench_commands_process_starts_without_numpy():
+    """Robot files are loaded and checked in Python floats, and numpy comes with the first array:
+    a scan, a torque-off and the virtual bus itself run without numpy's import (~0.1 s of CPU each;
+    the tests start ~46 `virtual-bus` processes)."""
+    code = ("import contextlib, io\nfrom gaitrun.cli import main\nfrom gaitrun.driver.virtual import VirtualBus\n"
+            "from gaitrun.robots import load_robot\n"
+            "robot = load_robot('quadruped')\nassert robot.joint('L1.lift').tick_limits[0] < robot.joint('L1.lift').tick_limits[1]\n"
+            "with VirtualBus.from_robot(robot) as vb, contextlib.redirect_stdout(io.StringIO()):\n"
+            "    assert main(['scan', '--port', vb.port, '--ids', '9-10', '--protocol', '1']) == 0\n"
+            "    assert main(['torque', 'quadruped', 'off', '--port', vb.port]) == 0")
+    assert loaded_after(code, heavy=("numpy",)) == []
