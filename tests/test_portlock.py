@@ -43,6 +43,8 @@ def held():
                 proc.stdin.write("\n")
                 proc.stdin.flush()
             proc.wait(timeout=10)
+            proc.stdin.close()  # its pipes, or a later gc.collect reports them as unclosed files
+            proc.stdout.close()
 
 
 def test_second_process_is_refused_naming_the_holder(held):
