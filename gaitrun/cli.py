@@ -172,9 +172,6 @@ def _configure_logging() -> str | None:
     return None
 
 
-BLAS_THREADS = {"OPENBLAS_NUM_THREADS": "1"}  # numpy's OpenBLAS: one thread in a command's process
-
-
 def one_blas_thread() -> None:
     """Ask numpy's OpenBLAS for one thread, unless the user set its variable (it is read once,
     when numpy loads, so a notebook that already imported numpy keeps its threads). The model's
@@ -182,8 +179,7 @@ def one_blas_thread() -> None:
     spins: on a 2-core bench computer it took ~100 ms of CPU per command (numpy's import alone:
     0.23 s against 0.13) and competed with the runner's ticks and the virtual bus for the cores.
     Processes a command starts (map's workers, a dry run's virtual bus) inherit it."""
-    for name, value in BLAS_THREADS.items():
-        os.environ.setdefault(name, value)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -207,8 +207,8 @@ class CycleTable:
         # flat arrays of Python floats: as the tick calls it (caches cold) a slice and a list
         # comprehension cost less than numpy's per-call overhead (filled from the arrays' bytes: one
         # copy, where one float at a time took 70 ms of the myriapod's 100)
-        self._rows = array.array("d", np.ascontiguousarray(values[:-1], dtype=np.float64).tobytes())
-        self._slopes = array.array("d", np.diff(values, axis=0).astype(np.float64, copy=False).tobytes())
+        self._rows = array.array("d", values[:-1].tobytes())  # float64, copied in C order
+        self._slopes = array.array("d", np.diff(values, axis=0).tobytes())
         self._width = values.shape[1]
         # the same numbers as (N, width) arrays for the many-phase methods (views of them, no copy)
         self._row_array = np.frombuffer(self._rows, dtype=float).reshape(n, self._width)

@@ -170,12 +170,20 @@ def zero_offset_for(servo: ServoModel, direction: int, tick: int, angle_deg: flo
     return float(servo.tick_to_deg(tick) - direction * angle_deg)
 
 
+def limit_ticks(servo: ServoModel, zero_offset_deg: float, direction: int,
+                limits_deg: tuple[float, float]) -> tuple[float, float]:
+    """The joint limits as unrounded servo ticks, (low, high) whatever the direction:
+    :func:`servo_ticks` of the two in Python floats (a robot file is checked without numpy)."""
+    bias, scale = tick_affine(servo, zero_offset_deg, direction)
+    lo, hi = sorted(bias + scale * float(x) for x in limits_deg)
+    return lo, hi
+
+
 def limits_off_scale(servo: ServoModel, zero_offset_deg: float, direction: int,
                      limits_deg: tuple[float, float]) -> str | None:
     """Why joint limits cannot be servo positions with this zero offset (they map outside
     0..max_tick by more than half a tick), or None."""
-    bias, scale = tick_affine(servo, zero_offset_deg, direction)
-    lo, hi = sorted(bias + scale * float(x) for x in limits_deg)  # servo_ticks of the two, in floats
+    lo, hi = limit_ticks(servo, zero_offset_deg, direction, limits_deg)
     if lo < -0.5 or hi > servo.max_tick + 0.5:
         return (f"with zero_offset_deg {zero_offset_deg:g} the limits map to ticks {round(lo)}..{round(hi)}, "
                 f"outside 0..{servo.max_tick}")
@@ -234,9 +242,8 @@ class Joint:
     @property
     def tick_limits(self) -> tuple[int, int]:
         """The joint limits in ticks, ordered (low, high) whatever the direction."""
-        bias, scale = tick_affine(self.servo, self.zero_offset_deg, self.direction)
-        a, b = (round(bias + scale * float(x)) for x in self.limits_deg)  # to_ticks: both round half to even
-        return (min(a, b), max(a, b))
+        lo, hi = limit_ticks(self.servo, self.zero_offset_deg, self.direction, self.limits_deg)
+        return round(lo), round(hi)  # as to_ticks: both round half to even
 
 
 @dataclass(frozen=True, eq=False)

@@ -121,10 +121,10 @@ class SlackPoller:
         if not self._round and now >= self._next_health:
             self._round, self._round_health = list(self.ids), []
             self._next_health = now + 1.0 / self.health_hz
-        if self._round and self._fits(budget, self.health_cost):
+        if self._round and self._fits(budget, self.health_cost, now):
             self.poll_health(self._round.pop(0))
             return
-        if now < self._next_readback or not self._fits(budget, self.readback_cost):
+        if now < self._next_readback or not self._fits(budget, self.readback_cost, now):
             return
         self._next_readback = now + 1.0 / self.readback_hz
         pose = self.read_pose(required=False)
@@ -133,13 +133,13 @@ class SlackPoller:
         if not np.isnan(pose).all():
             self.readback_reads += 1
 
-    def _fits(self, budget: float, cost: ReadCost) -> bool:
+    def _fits(self, budget: float, cost: ReadCost, now: float) -> bool:
         """Whether a read of typical cost ``cost`` fits ``budget`` with the margin; a due read that
         does not is deferred (counted, said once), never made."""
         if budget >= READ_SLACK_FACTOR * cost.typical:
             return True
         self.reads_deferred += 1
-        cost.waited(self.clock())
+        cost.waited(now)
         if self.reads_deferred == 1:
             self.log.event("reads_deferred", f"a read takes {cost.typical * 1e3:.1f} ms but only "
                            f"{budget * 1e3:.1f} ms are free between ticks: reads wait for slack (set the FTDI "
